@@ -1,0 +1,289 @@
+//! The native half of the `ipsf` Python package (`ipsf._native`).
+//!
+//! Conversion only: NumPy arrays become [`Image`]s and kernels, calls go to
+//! the library crates, results and errors come back. The pure-Python layer
+//! (`python/ipsf/__init__.py`) checks dtypes and keeps the caller's dtype.
+//!
+//! - Errors: [`Error::Invalid`] and [`Error::TooLarge`] raise `ValueError`,
+//!   [`Error::Io`] and [`Error::Format`] raise `OSError`, each with the
+//!   message the command line prints. A panic inside the library is caught
+//!   here and raised as `RuntimeError`; it never unwinds into the interpreter.
+//! - Every call that computes runs with the GIL released, on ipsf's own
+//!   rayon pool ([`set_num_threads`]), so Python threads and Dask's threaded
+//!   scheduler run calls side by side.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::PathBuf;
+use std::sync::{Arc, RwLock};
+
+use ipsf_core::{Error, Image, Kernel, Limits, Plane};
+use ndarray::{Array3, ArrayViewD, Axis, Ix2};
+use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyReadonlyArray2, PyReadonlyArrayDyn};
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+/// The rayon pool every call runs on; `None` means rayon's global pool
+/// (one thread per core).
+static POOL: RwLock<Option<Arc<rayon::ThreadPool>>> = RwLock::new(None);
+
+/// The library's error as the Python exception the package documents.
+fn to_py(e: Error) -> PyErr {
+    let msg = e.to_string().replace('\n', " ");
+    match e {
+        Error::Io { .. } | Error::Format { .. } => PyOSError::new_err(msg),
+        Error::Invalid { .. } | Error::TooLarge { .. } => PyValueError::new_err(msg),
+    }
+}
+
+/// Runs `f` without the GIL on ipsf's pool, turning a panic into
+/// `RuntimeError` and the library's errors into their exceptions.
+fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> ipsf_core::Result<T> + Send) -> PyResult<T> {
+    let pool = POOL.read().map(|p| p.clone()).unwrap_or(None);
+    let outcome = py.detach(move || {
+        catch_unwind(AssertUnwindSafe(|| match pool {
+            Some(p) => p.install(f),
+            None => f(),
+        }))
+    });
+    match outcome {
+        Ok(r) => r.map_err(to_py),
+        Err(panic) => {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(PyRuntimeError::new_err(format!(
+                "ipsf: internal error: {what}"
+            )))
+        }
+    }
+}
+
+/// Sets the number of threads ipsf's own calls use (0: one per core). A
+/// process-per-core engine (Dask's process scheduler, Ray) sets 1 so that
+/// the workers do not oversubscribe the machine.
+#[pyfunction]
+fn set_num_threads(n: usize) -> PyResult<()> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .thread_name(|i| format!("ipsf-{i}"))
+        .build()
+        .map_err(|e| PyRuntimeError::new_err(format!("ipsf: cannot start threads: {e}")))?;
+    *POOL
+        .write()
+        .map_err(|_| PyRuntimeError::new_err("ipsf: thread pool lock poisoned"))? =
+        Some(Arc::new(pool));
+    Ok(())
+}
+
+/// The number of threads ipsf's calls use now.
+#[pyfunction]
+fn get_num_threads() -> usize {
+    match POOL.read().ok().and_then(|p| p.clone()) {
+        Some(p) => p.current_num_threads(),
+        None => rayon::current_num_threads(),
+    }
+}
+
+/// An `(H, W)` or `(H, W, C)` float32 array as an [`Image`] (one plane per
+/// channel), with the name used in error messages.
+fn image_of(a: ArrayViewD<'_, f32>, name: &str) -> ipsf_core::Result<Image> {
+    match a.ndim() {
+        2 => Ok(Image::gray(
+            a.into_dimensionality::<Ix2>()
+                .expect("ndim checked")
+                .to_owned(),
+        )),
+        3 => {
+            let c = a.shape()[2];
+            if c == 0 {
+                return Err(Error::invalid(name, "has zero channels"));
+            }
+            let planes: Vec<Plane> = (0..c)
+                .map(|k| {
+                    a.index_axis(Axis(2), k)
+                        .into_dimensionality::<Ix2>()
+                        .expect("ndim checked")
+                        .to_owned()
+                })
+                .collect();
+            Ok(Image::from_planes(planes))
+        }
+        n => Err(Error::invalid(
+            name,
+            format!("must be a 2-D (H, W) or 3-D (H, W, C) array, got {n} dimensions"),
+        )),
+    }
+}
+
+/// An [`Image`] as an `(H, W)` array (one channel) or `(H, W, C)`.
+fn array_of(py: Python<'_>, image: Image) -> Bound<'_, PyArrayDyn<f32>> {
+    let c = image.channels();
+    let (h, w) = image.dim();
+    let planes = image.into_planes();
+    if c == 1 {
+        let p = planes.into_iter().next().expect("one plane");
+        return p.into_dyn().into_pyarray(py);
+    }
+    let mut out = Array3::<f32>::zeros((h, w, c));
+    for (k, p) in planes.iter().enumerate() {
+        out.index_axis_mut(Axis(2), k).assign(p);
+    }
+    out.into_dyn().into_pyarray(py)
+}
+
+/// A kernel array (float64, 2-D) as an owned [`Kernel`].
+fn kernel_of(k: PyReadonlyArray2<'_, f64>) -> Kernel {
+    k.as_array().to_owned()
+}
+
+/// A kernel side from Python (`None`: the whole support).
+fn sizing(size: Option<i64>) -> ipsf_core::Result<ipsf_psf::Sizing> {
+    let limits = Limits::default();
+    let size = match size {
+        None => None,
+        Some(n) if n <= 0 || n % 2 == 0 => {
+            return Err(Error::invalid(
+                "size",
+                format!("must be an odd positive number, got {n}"),
+            ));
+        }
+        Some(n) if n as u64 > limits.max_kernel_side as u64 => {
+            return Err(Error::invalid(
+                "size",
+                format!("{n} exceeds the kernel side limit {}", limits.max_kernel_side),
+            ));
+        }
+        Some(n) => Some(n as usize),
+    };
+    Ok(ipsf_psf::Sizing { size, limits })
+}
+
+/// The IPSF of linear motion (see `ipsf kernel`).
+#[pyfunction]
+#[pyo3(signature = (radius, mu=0.0, angle=0.0, focus_offset=0.0, size=None, method="analytic"))]
+fn kernel<'py>(
+    py: Python<'py>,
+    radius: f64,
+    mu: f64,
+    angle: f64,
+    focus_offset: f64,
+    size: Option<i64>,
+    method: &str,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let numeric = match method {
+        "analytic" => false,
+        "numeric" => true,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "method: unknown method `{other}` (expected analytic or numeric)"
+            )));
+        }
+    };
+    let motion = ipsf_psf::LinearMotion {
+        radius_px: radius,
+        mu,
+        angle_deg: angle,
+        focus_offset,
+    };
+    let k = run(py, || {
+        let sizing = sizing(size)?;
+        if numeric {
+            ipsf_psf::ipsf_numeric_linear(&motion, &sizing, &ipsf_psf::NumericOptions::default())
+        } else {
+            ipsf_psf::ipsf_analytic(&motion, &sizing)
+        }
+    })?;
+    Ok(k.kernel.into_pyarray(py))
+}
+
+/// Levin et al.'s parabolic-motion kernel (see `ipsf kernel --levin`).
+#[pyfunction]
+#[pyo3(signature = (max_speed, object_speed=0.0, radius_static=0.0, size=None))]
+fn levin_kernel<'py>(
+    py: Python<'py>,
+    max_speed: f64,
+    object_speed: f64,
+    radius_static: f64,
+    size: Option<i64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let p = ipsf_psf::Levin {
+        max_speed_px: max_speed,
+        object_speed_px: object_speed,
+        static_radius_px: radius_static,
+    };
+    let k = run(py, || ipsf_psf::levin(&p, &sizing(size)?))?;
+    Ok(k.kernel.into_pyarray(py))
+}
+
+/// PSNR in dB (data range 1) as `ipsf metrics` computes it.
+#[pyfunction]
+fn psnr(
+    py: Python<'_>,
+    reference: PyReadonlyArrayDyn<'_, f32>,
+    test: PyReadonlyArrayDyn<'_, f32>,
+) -> PyResult<f64> {
+    let r = image_of(reference.as_array(), "reference").map_err(to_py)?;
+    let t = image_of(test.as_array(), "test").map_err(to_py)?;
+    run(py, || ipsf_metrics::psnr(&r, &t))
+}
+
+/// Mean SSIM as `ipsf metrics` computes it.
+#[pyfunction]
+fn ssim(
+    py: Python<'_>,
+    reference: PyReadonlyArrayDyn<'_, f32>,
+    test: PyReadonlyArrayDyn<'_, f32>,
+) -> PyResult<f64> {
+    let r = image_of(reference.as_array(), "reference").map_err(to_py)?;
+    let t = image_of(test.as_array(), "test").map_err(to_py)?;
+    run(py, || ipsf_metrics::ssim(&r, &t))
+}
+
+/// `ipsf design CAMERA --json` as a JSON string (the Python layer parses it).
+#[pyfunction]
+#[pyo3(signature = (camera_path, max_speed_px_per_s=None, depth_mm=None))]
+fn design_json(
+    py: Python<'_>,
+    camera_path: PathBuf,
+    max_speed_px_per_s: Option<f64>,
+    depth_mm: Option<f64>,
+) -> PyResult<String> {
+    run(py, || {
+        let camera = ipsf_optics::Camera::from_file(&camera_path)?;
+        let query = ipsf_optics::DesignQuery {
+            object_speed_px_per_s: max_speed_px_per_s,
+            depth_mm,
+        };
+        let d = ipsf_optics::design(&camera, &query)?;
+        let mut value = serde_json::to_value(&d)
+            .map_err(|e| Error::invalid("design", e.to_string()))?;
+        let obj = value
+            .as_object_mut()
+            .expect("Design serializes to an object");
+        obj.insert(
+            "camera_file".into(),
+            serde_json::Value::String(camera_path.display().to_string()),
+        );
+        obj.insert(
+            "config".into(),
+            serde_json::to_value(camera.config())
+                .map_err(|e| Error::invalid("design", e.to_string()))?,
+        );
+        Ok(value.to_string())
+    })
+}
+
+/// The module `ipsf._native`.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(kernel, m)?)?;
+    m.add_function(wrap_pyfunction!(levin_kernel, m)?)?;
+    m.add_function(wrap_pyfunction!(psnr, m)?)?;
+    m.add_function(wrap_pyfunction!(ssim, m)?)?;
+    m.add_function(wrap_pyfunction!(design_json, m)?)?;
+    Ok(())
+}
