@@ -2,14 +2,32 @@
 //!
 //! Writes `observed.png`, `observed.npy`, `sharp.npy`, `kernel.npy`,
 //! `mu_map.npy`, `mu_map.png` and `meta.json` into DIR (created if missing),
-//! each atomically. Shows a progress bar on a terminal, nothing when piped.
+//! each atomically. An output that is one of the scene's input files
+//! (camera, texture, mask, depth map) is refused before anything is written.
+//! Shows a progress bar on a terminal, nothing when piped.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
-use ipsf::sim::{Overrides, load_scene, simulate_with_progress};
+use ipsf::core::Image;
+use ipsf::core::io::{
+    WriteOptions, ensure_distinct, write_image, write_image_npy, write_json_atomic,
+    write_kernel_npy, write_npy_f64,
+};
+use ipsf::sim::{Capture, LoadedScene, Overrides, load_scene, simulate_with_progress};
+
+/// The files `ipsf simulate` writes into its output folder.
+const OUTPUTS: [&str; 7] = [
+    "observed.png",
+    "observed.npy",
+    "sharp.npy",
+    "kernel.npy",
+    "mu_map.npy",
+    "mu_map.png",
+    "meta.json",
+];
 
 /// Arguments of `ipsf simulate`.
 #[derive(clap::Args, Debug)]
@@ -26,7 +44,7 @@ pub struct Args {
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub noise_sigma: Option<f64>,
     /// Replaces the frame size: `N` (square) or `WxH`, px.
-    #[arg(long, value_name = "N|WxH")]
+    #[arg(long, value_name = "N|WxH", allow_hyphen_values = true)]
     pub size: Option<String>,
 }
 
@@ -65,11 +83,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         noise_sigma: args.noise_sigma,
         size_px,
     };
-    let (scene, camera) = load_scene(&args.scene, &overrides)?;
+    let LoadedScene {
+        scene,
+        camera,
+        inputs,
+    } = load_scene(&args.scene, &overrides)?;
+    for name in OUTPUTS {
+        let out = args.out.join(name);
+        ensure_distinct(&args.scene, &out)?;
+        for input in &inputs {
+            ensure_distinct(input, &out)?;
+        }
+    }
     let bar = if std::io::stderr().is_terminal() {
         let b = ProgressBar::new(0);
         b.set_style(
-            ProgressStyle::with_template("simulate {bar:40} {pos}/{len} time samples {elapsed}")
+            ProgressStyle::with_template("simulate {bar:40} {pos}/{len} rows {elapsed}")
                 .expect("valid template"),
         );
         b
@@ -83,15 +112,53 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     bar.finish_and_clear();
     // The design condition mu <= 1 (the blur centre stays inside the blur
     // disc): above it the static kernel cannot deblur the capture well.
-    if let Some(mu_max) = capture.meta["mu_max"].as_f64().filter(|&m| m > 1.0) {
+    if let Some(mu_max) = capture.meta.mu_max.filter(|&m| m > 1.0) {
         eprintln!(
             "ipsf: warning: mu_max = {mu_max:.3} > 1: parts of this capture cannot be deblurred well with one kernel"
         );
     }
-    capture
-        .write(&args.out)
+    write_capture(&capture, &args.out)
         .with_context(|| format!("writing the capture into {}", args.out.display()))?;
     Ok(())
+}
+
+/// Writes `observed.png` (16-bit), `observed.npy` (f32), `sharp.npy` (f32),
+/// `kernel.npy` (f64), `mu_map.npy` (f64), `mu_map.png` (16-bit,
+/// `mu / max(mu_max, 1)`, so 1 is white only when something reaches mu = 1
+/// or more) and `meta.json` into `dir`, creating it if needed. Each file is
+/// written atomically.
+fn write_capture(capture: &Capture, dir: &Path) -> ipsf::core::Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| ipsf::core::Error::io(dir, e))?;
+    let observed = Image::gray(capture.observed.clone());
+    let _ = write_image(
+        dir.join("observed.png"),
+        &observed,
+        &WriteOptions::default(),
+    )?;
+    write_image_npy(dir.join("observed.npy"), &observed)?;
+    write_image_npy(dir.join("sharp.npy"), &Image::gray(capture.sharp.clone()))?;
+    write_kernel_npy(dir.join("kernel.npy"), &capture.kernel)?;
+    write_npy_f64(dir.join("mu_map.npy"), capture.mu_map.view())?;
+    let finite_max = capture
+        .mu_map
+        .iter()
+        .cloned()
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max)
+        .max(1.0);
+    let mu_png = capture.mu_map.mapv(|v| {
+        if v.is_finite() {
+            (v / finite_max) as f32
+        } else {
+            1.0
+        }
+    });
+    let _ = write_image(
+        dir.join("mu_map.png"),
+        &Image::gray(mu_png),
+        &WriteOptions::default(),
+    )?;
+    write_json_atomic(dir.join("meta.json"), &capture.meta)
 }
 
 #[cfg(test)]

@@ -3,14 +3,14 @@
 //! telecentric camera, kernel radius `R`.
 //!
 //! `cargo run --release -p ipsf-sim --example bench_render -- [SIZE] [R] [--reference]`
-//! (defaults 1024 and 20). Prints the plan and the time of each phase;
-//! `--reference` also runs the brute-force reference renderer (one time
-//! sample per plan sample) and prints its time and the fast/reference RMS.
+//! (defaults 1024 and 20). Prints the plan and the wall time of each phase
+//! of one `simulate` call; `--reference` also runs the brute-force
+//! reference renderer (one time sample per plan sample) and prints its time,
+//! its ratio to the fast renderer (gather + FFT) and the RMS difference.
 
 use std::time::Instant;
 
 use ipsf_optics::Camera;
-use ipsf_sim::render;
 use ipsf_sim::*;
 
 fn camera(r_px: f64, size: usize) -> Camera {
@@ -87,10 +87,7 @@ fn main() {
         "scene: {size} x {size} px, R = {r_px} px, two objects (rotating disc, tilted translating plane)"
     );
 
-    let t_all = Instant::now();
-    let t0 = Instant::now();
-    let plan = render::plan(&sc, &cam).expect("plan");
-    let t_plan = t0.elapsed().as_secs_f64();
+    let plan = plan(&sc, &cam).expect("plan");
     println!(
         "plan: {} time samples, margin {} px, radius spacing {:.3} px ({} nodes)",
         plan.time_samples,
@@ -99,30 +96,14 @@ fn main() {
         (plan.max_radius_px / plan.radius_spacing_px).floor() as usize + 2
     );
     let t0 = Instant::now();
-    let preps = render::prepare(&sc, &cam, &plan);
-    let t_prep = t0.elapsed().as_secs_f64();
-    let t0 = Instant::now();
-    let clean = render::render_fast(&sc, &cam, &plan, &preps, &|_, _| {});
-    let t_fast = t0.elapsed().as_secs_f64();
-    let t0 = Instant::now();
-    let _obs = apply_noise(&clean, &sc.noise, sc.seed);
-    let t_noise = t0.elapsed().as_secs_f64();
-    let t0 = Instant::now();
-    let _sharp = sharp_image(&sc, &cam, &preps);
-    let t_sharp = t0.elapsed().as_secs_f64();
-    let t0 = Instant::now();
-    let _mu = mu_map(&sc, &cam, &preps);
-    let t_mu = t0.elapsed().as_secs_f64();
-    let total = t_all.elapsed().as_secs_f64();
-    println!(
-        "wall s: plan {t_plan:.3}, prepare (textures) {t_prep:.3}, render_fast {t_fast:.3}, noise {t_noise:.3}, sharp {t_sharp:.3}, mu_map {t_mu:.3}; total {total:.3}"
-    );
-    let t0 = Instant::now();
     let full = simulate(&sc, &cam).expect("simulate");
+    let total = t0.elapsed().as_secs_f64();
+    let t = full.times;
     println!(
-        "simulate() end to end: {:.3} s wall",
-        t0.elapsed().as_secs_f64()
+        "wall s: plan {:.3}, prepare (textures) {:.3}, gather+deposit {:.3}, slab FFTs {:.3}, noise {:.3}, sharp {:.3}, mu_map {:.3}; simulate() total {total:.3}",
+        t.plan_s, t.prepare_s, t.gather_s, t.fft_s, t.noise_s, t.sharp_s, t.mu_map_s
     );
+    let t_fast = t.gather_s + t.fft_s;
     if reference {
         let t0 = Instant::now();
         let r = render_reference(&sc, &cam, 1).expect("reference");
@@ -137,7 +118,7 @@ fn main() {
             / n)
             .sqrt();
         println!(
-            "reference: {t_ref:.3} s wall; fast render_fast {t_fast:.3} s; ratio {:.1}; RMS fast - reference {rms:.2e}",
+            "reference: {t_ref:.3} s wall; fast renderer {t_fast:.3} s; ratio {:.1}; RMS fast - reference {rms:.2e}",
             t_ref / t_fast
         );
     }

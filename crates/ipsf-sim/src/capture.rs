@@ -1,20 +1,17 @@
 //! [`simulate`]: a scene and a camera to a capture with its ground truth, its
 //! deblurring kernel and its speed-ratio map.
 
-use std::path::Path;
-
-use ipsf_core::io::{WriteOptions, write_image, write_image_npy, write_kernel_npy, write_npy_f64};
-use ipsf_core::{Error, Image, Kernel, Result};
-use ipsf_optics::{Camera, Capture as CaptureMode};
+use ipsf_core::{Kernel, Result};
+use ipsf_optics::{Camera, CameraConfig, Capture as CaptureMode};
 use ipsf_psf::{LinearMotion, Sizing, ipsf_analytic, pillbox};
 use ndarray::Array2;
 use rayon::prelude::*;
-use serde_json::json;
+use serde::Serialize;
 
-use crate::geometry::Prepared;
+use crate::geometry::{Grid, Prepared};
+use crate::model::{Region, Scene};
 use crate::noise::apply_noise;
-use crate::render::{self, Grid, Plan};
-use crate::scene::{Region, Scene};
+use crate::plan::{Plan, make_plan, prepare};
 
 /// A simulated capture.
 #[derive(Clone, Debug)]
@@ -30,8 +27,125 @@ pub struct Capture {
     pub kernel: Kernel,
     /// Speed ratio at every pixel, maximum over the exposure.
     pub mu_map: Array2<f64>,
-    /// Every parameter used (`meta.json`).
-    pub meta: serde_json::Value,
+    /// Every parameter used (what `ipsf simulate` writes as `meta.json`).
+    pub meta: CaptureMeta,
+    /// Wall-clock time of each phase (not part of `meta`, which depends only
+    /// on the scene and the camera).
+    pub times: PhaseTimes,
+}
+
+/// Every parameter of a capture, serialisable as one JSON object.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CaptureMeta {
+    /// Seed of every random choice.
+    pub seed: u64,
+    /// Gaussian read noise, `[0, 1]` scale.
+    pub noise_sigma: f64,
+    /// Full-well capacity for shot noise, electrons.
+    pub full_well_electrons: Option<f64>,
+    /// Quantisation, bits.
+    pub bit_depth: Option<u8>,
+    /// Radius of the deblurring kernel, px (see [`KernelInfo::radius_px`]).
+    pub radius_px: f64,
+    /// Focus offset of the reference depth (focus sweep), else 0.
+    pub focus_offset: f64,
+    /// Largest speed ratio over the frame and the exposure (`None` when it
+    /// is infinite: motion in a static capture).
+    pub mu_max: Option<f64>,
+    /// `ipsf`, `levin` or `pillbox`.
+    pub kernel: &'static str,
+    /// Side of `kernel.npy`, px.
+    pub kernel_size: usize,
+    /// Depth the kernel is computed for, mm.
+    pub reference_depth_mm: f64,
+    /// Frame width, px.
+    pub width_px: usize,
+    /// Frame height, px.
+    pub height_px: usize,
+    /// Exposure time, s.
+    pub exposure_s: f64,
+    /// `static`, `focus-sweep` or `levin`.
+    pub capture: &'static str,
+    /// The camera.
+    pub camera: CameraConfig,
+    /// What the renderer decided.
+    pub renderer: RendererMeta,
+    /// The objects, front to back.
+    pub objects: Vec<ObjectMeta>,
+}
+
+/// The renderer's settings and plan.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RendererMeta {
+    /// Which renderer.
+    pub method: &'static str,
+    /// Number of time samples.
+    pub time_samples: usize,
+    /// Margin around the frame, px.
+    pub margin_px: usize,
+    /// Largest motion or radius change per time sample, px.
+    pub max_step_px: f64,
+    /// Spacing of the radius nodes, px.
+    pub radius_spacing_px: f64,
+    /// Largest blur radius, px.
+    pub max_radius_px: f64,
+    /// Largest image speed, px/s.
+    pub max_image_speed_px_per_s: f64,
+    /// Largest blur-radius speed, px/s.
+    pub max_radius_speed_px_per_s: f64,
+}
+
+/// One object as described in [`CaptureMeta`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ObjectMeta {
+    /// Name.
+    pub name: String,
+    /// Region (`mask` for a mask).
+    pub region: String,
+    /// Texture (`image` for a file).
+    pub texture: String,
+    /// Depth (`map` for a depth map).
+    pub depth: String,
+    /// Motion.
+    pub motion: MotionMeta,
+}
+
+/// An object's motion as described in [`CaptureMeta`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MotionMeta {
+    /// Translation on the sensor, px/s.
+    pub translation_px_per_s: [f64; 2],
+    /// Translation in the scene, mm/s.
+    pub velocity_mm_per_s: [f64; 2],
+    /// Rotation rate, degrees per second, counter-clockwise on screen.
+    pub rotation_deg_per_s: f64,
+    /// Centre of rotation, px.
+    pub rotation_center_px: [f64; 2],
+    /// Zoom rate, 1/s.
+    pub zoom_rate_per_s: f64,
+    /// Centre of the zoom, px.
+    pub zoom_center_px: [f64; 2],
+    /// Motion along the optical axis, mm/s.
+    pub axial_mm_per_s: f64,
+}
+
+/// Wall-clock time of each phase of [`simulate`], s.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Planning.
+    pub plan_s: f64,
+    /// Texture generation.
+    pub prepare_s: f64,
+    /// Fast renderer: gather and slab deposit over all time samples.
+    pub gather_s: f64,
+    /// Fast renderer: slab FFTs and the inverse.
+    pub fft_s: f64,
+    /// Noise.
+    pub noise_s: f64,
+    /// Sharp image.
+    pub sharp_s: f64,
+    /// Speed-ratio map.
+    pub mu_map_s: f64,
 }
 
 /// Simulates a capture with the fast renderer. See [`simulate_with_progress`].
@@ -42,69 +156,76 @@ pub fn simulate(scene: &Scene, camera: &Camera) -> Result<Capture> {
     simulate_with_progress(scene, camera, &|_, _| {})
 }
 
-/// Simulates a capture with the fast renderer, calling `progress(done, total)`
-/// after each time sample.
+/// Simulates a capture with the fast renderer, calling `progress(done,
+/// total)` as the renderer finishes rows of its working grid.
 ///
 /// # Errors
-/// [`Error::Invalid`] if the scene does not validate against the camera;
-/// [`Error::TooLarge`] if the motion needs too many time samples.
+/// [`ipsf_core::Error::Invalid`] if the scene does not validate against the
+/// camera; [`ipsf_core::Error::TooLarge`] if the motion needs too many time
+/// samples.
 pub fn simulate_with_progress(
     scene: &Scene,
     camera: &Camera,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Capture> {
+    use std::time::Instant;
     scene.validate(camera)?;
-    let plan = render::plan(scene, camera)?;
-    let preps = render::prepare(scene, camera, &plan);
-    let clean = render::render_fast(scene, camera, &plan, &preps, progress);
+    let t0 = Instant::now();
+    let plan = make_plan(scene, camera)?;
+    let plan_s = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let preps = prepare(scene, camera, &plan);
+    let prepare_s = t0.elapsed().as_secs_f64();
+    let (clean, rt) = crate::fast::render(scene, camera, &plan, &preps, progress);
+    let t0 = Instant::now();
     let observed = apply_noise(&clean, &scene.noise, scene.seed);
+    let noise_s = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
     let sharp = sharp_image(scene, camera, &preps);
+    let sharp_s = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
     let mu_map = mu_map(scene, camera, &preps);
+    let mu_map_s = t0.elapsed().as_secs_f64();
     let mu_max = mu_map.iter().cloned().fold(0.0f64, f64::max);
     let z_ref = reference_depth(camera, &preps);
     let (kernel, kinfo) = deblur_kernel(camera, z_ref)?;
-    let meta = json!({
-        "seed": scene.seed,
-        "noise_sigma": scene.noise.sigma,
-        "full_well_electrons": scene.noise.full_well_electrons,
-        "bit_depth": scene.noise.bit_depth,
-        "radius_px": kinfo.radius_px,
-        "focus_offset": kinfo.focus_offset,
-        "mu_max": if mu_max.is_finite() { json!(mu_max) } else { json!(null) },
-        "kernel": kinfo.kind,
-        "kernel_size": kernel.nrows(),
-        "reference_depth_mm": z_ref,
-        "width_px": scene.width_px,
-        "height_px": scene.height_px,
-        "exposure_s": camera.exposure_s(),
-        "capture": capture_name(camera),
-        "camera": camera.config(),
-        "renderer": {
-            "method": "fast (gather-warp, radius slabs, FFT)",
-            "time_samples": plan.time_samples,
-            "margin_px": plan.margin_px,
-            "max_step_px": scene.render.max_step_px,
-            "radius_spacing_px": plan.radius_spacing_px,
-            "max_radius_px": plan.max_radius_px,
-            "max_image_speed_px_per_s": plan.max_speed_px_per_s,
-            "max_radius_speed_px_per_s": plan.max_radius_speed_px_per_s,
-        },
-        "objects": scene.objects.iter().map(|o| json!({
-            "name": o.name,
-            "region": format!("{:?}", region_summary(&o.region)),
-            "texture": texture_summary(&o.texture),
-            "depth": format!("{:?}", depth_summary(&o.depth)),
-            "motion": {
-                "translation_px_per_s": o.motion.translation_px_per_s,
-                "velocity_mm_per_s": o.motion.velocity_mm_per_s,
-                "rotation_deg_per_s": o.motion.rotation_deg_per_s,
-                "rotation_center_px": o.motion.rotation_center_px,
-                "zoom_rate_per_s": o.motion.zoom_rate_per_s,
-                "zoom_center_px": o.motion.zoom_center_px,
-                "axial_mm_per_s": o.motion.axial_mm_per_s,
-            },
-        })).collect::<Vec<_>>(),
-    });
+    let meta = CaptureMeta {
+        seed: scene.seed,
+        noise_sigma: scene.noise.sigma,
+        full_well_electrons: scene.noise.full_well_electrons,
+        bit_depth: scene.noise.bit_depth,
+        radius_px: kinfo.radius_px,
+        focus_offset: kinfo.focus_offset,
+        mu_max: mu_max.is_finite().then_some(mu_max),
+        kernel: kinfo.kind,
+        kernel_size: kernel.nrows(),
+        reference_depth_mm: z_ref,
+        width_px: scene.width_px,
+        height_px: scene.height_px,
+        exposure_s: camera.exposure_s(),
+        capture: capture_name(camera),
+        camera: camera.config().clone(),
+        renderer: renderer_meta(scene, &plan),
+        objects: scene
+            .objects
+            .iter()
+            .map(|o| ObjectMeta {
+                name: o.name.clone(),
+                region: region_summary(&o.region),
+                texture: texture_summary(&o.texture),
+                depth: depth_summary(&o.depth),
+                motion: MotionMeta {
+                    translation_px_per_s: o.motion.translation_px_per_s,
+                    velocity_mm_per_s: o.motion.velocity_mm_per_s,
+                    rotation_deg_per_s: o.motion.rotation_deg_per_s,
+                    rotation_center_px: o.motion.rotation_center_px,
+                    zoom_rate_per_s: o.motion.zoom_rate_per_s,
+                    zoom_center_px: o.motion.zoom_center_px,
+                    axial_mm_per_s: o.motion.axial_mm_per_s,
+                },
+            })
+            .collect(),
+    };
     Ok(Capture {
         observed,
         clean,
@@ -112,7 +233,29 @@ pub fn simulate_with_progress(
         kernel,
         mu_map,
         meta,
+        times: PhaseTimes {
+            plan_s,
+            prepare_s,
+            gather_s: rt.gather_s,
+            fft_s: rt.fft_s,
+            noise_s,
+            sharp_s,
+            mu_map_s,
+        },
     })
+}
+
+fn renderer_meta(scene: &Scene, plan: &Plan) -> RendererMeta {
+    RendererMeta {
+        method: "fast (gather, radius slabs, FFT)",
+        time_samples: plan.time_samples,
+        margin_px: plan.margin_px,
+        max_step_px: scene.render.max_step_px,
+        radius_spacing_px: plan.radius_spacing_px,
+        max_radius_px: plan.max_radius_px,
+        max_image_speed_px_per_s: plan.max_speed_px_per_s,
+        max_radius_speed_px_per_s: plan.max_radius_speed_px_per_s,
+    }
 }
 
 fn capture_name(camera: &Camera) -> &'static str {
@@ -130,16 +273,16 @@ fn region_summary(r: &Region) -> String {
     }
 }
 
-fn texture_summary(t: &crate::scene::TextureSource) -> String {
+fn texture_summary(t: &crate::model::TextureSource) -> String {
     match t {
-        crate::scene::TextureSource::Image(_) => "image".into(),
+        crate::model::TextureSource::Image(_) => "image".into(),
         other => format!("{other:?}"),
     }
 }
 
-fn depth_summary(d: &crate::scene::Depth) -> String {
+fn depth_summary(d: &crate::model::Depth) -> String {
     match d {
-        crate::scene::Depth::Map(_) => "map".into(),
+        crate::model::Depth::Map(_) => "map".into(),
         other => format!("{other:?}"),
     }
 }
@@ -272,7 +415,7 @@ fn own_focus_time(camera: &Camera, prep: &Prepared, p: [f64; 2]) -> f64 {
 /// point of `p = inverse(y, t_f(p))`), pixel-area averaged like the fast
 /// renderer; point lights as their flux in the pixel holding their
 /// focus-time position.
-pub fn sharp_image(scene: &Scene, camera: &Camera, preps: &[Prepared]) -> Array2<f32> {
+pub(crate) fn sharp_image(scene: &Scene, camera: &Camera, preps: &[Prepared]) -> Array2<f32> {
     let grid = Grid::new(scene.width_px, scene.height_px, 0);
     let mut out = Array2::<f64>::zeros((scene.height_px, scene.width_px));
     out.axis_iter_mut(ndarray::Axis(0))
@@ -337,7 +480,7 @@ pub fn sharp_image(scene: &Scene, camera: &Camera, preps: &[Prepared]) -> Array2
 /// depth: the blur speed `s_b` (focus sweep), the largest tracked speed
 /// (Levin). Static capture: 0 where nothing moves, else infinity.
 /// Speeds are finite differences over 32 equal steps of the exposure.
-pub fn mu_map(scene: &Scene, camera: &Camera, preps: &[Prepared]) -> Array2<f64> {
+pub(crate) fn mu_map(scene: &Scene, camera: &Camera, preps: &[Prepared]) -> Array2<f64> {
     let grid = Grid::new(scene.width_px, scene.height_px, 0);
     let t_exp = camera.exposure_s();
     const STEPS: usize = 32;
@@ -415,82 +558,4 @@ fn point_mu(camera: &Camera, prep: &Prepared, p: [f64; 2], steps: usize, dt: f64
         prev_t = t;
     }
     best
-}
-
-impl Capture {
-    /// Writes `observed.png` (16-bit), `observed.npy` (f32), `sharp.npy`
-    /// (f32), `kernel.npy` (f64), `mu_map.npy` (f64), `mu_map.png` (16-bit,
-    /// `mu / max(mu_max, 1)`, so 1 is white only when something reaches
-    /// mu = 1 or more) and `meta.json` into `dir`, creating it if needed.
-    /// Each file is written atomically.
-    ///
-    /// # Errors
-    /// [`Error::Io`] naming the file that could not be written.
-    pub fn write(&self, dir: &Path) -> Result<()> {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        let observed = Image::gray(self.observed.clone());
-        let _ = write_image(
-            dir.join("observed.png"),
-            &observed,
-            &WriteOptions::default(),
-        )?;
-        write_image_npy(dir.join("observed.npy"), &observed)?;
-        write_image_npy(dir.join("sharp.npy"), &Image::gray(self.sharp.clone()))?;
-        write_kernel_npy(dir.join("kernel.npy"), &self.kernel)?;
-        write_npy_f64(dir.join("mu_map.npy"), self.mu_map.view())?;
-        let finite_max = self
-            .mu_map
-            .iter()
-            .cloned()
-            .filter(|v| v.is_finite())
-            .fold(0.0f64, f64::max)
-            .max(1.0);
-        let mu_png = self.mu_map.mapv(|v| {
-            if v.is_finite() {
-                (v / finite_max) as f32
-            } else {
-                1.0
-            }
-        });
-        let _ = write_image(
-            dir.join("mu_map.png"),
-            &Image::gray(mu_png),
-            &WriteOptions::default(),
-        )?;
-        let text = serde_json::to_string_pretty(&self.meta).expect("meta is plain JSON");
-        ipsf_core::io::write_bytes_atomic(dir.join("meta.json"), text.as_bytes())?;
-        Ok(())
-    }
-
-    /// The plan used (for callers that want the renderer's decisions).
-    pub fn time_samples(&self) -> Option<u64> {
-        self.meta["renderer"]["time_samples"].as_u64()
-    }
-}
-
-/// Plans and prepares a scene, then renders it with the brute-force
-/// reference renderer ([`render::render_reference`]): noise-free, frame-sized.
-///
-/// # Errors
-/// As [`simulate`].
-pub fn render_reference(scene: &Scene, camera: &Camera, time_factor: usize) -> Result<Array2<f64>> {
-    scene.validate(camera)?;
-    let plan = render::plan(scene, camera)?;
-    let preps = render::prepare(scene, camera, &plan);
-    Ok(render::render_reference(
-        scene,
-        camera,
-        &plan,
-        &preps,
-        time_factor,
-    ))
-}
-
-/// Plans a scene (margin, time samples, radius nodes).
-///
-/// # Errors
-/// As [`simulate`].
-pub fn plan(scene: &Scene, camera: &Camera) -> Result<Plan> {
-    scene.validate(camera)?;
-    render::plan(scene, camera)
 }

@@ -16,12 +16,12 @@
 
 use ipsf_optics::Camera;
 
-use crate::scene::{Depth, Object, Region};
+use crate::model::{Depth, Object, Region};
 use crate::texture::{Domain, Texture};
 
 /// An object with its texture generated, ready to be imaged.
 #[derive(Clone, Debug)]
-pub struct Prepared<'a> {
+pub(crate) struct Prepared<'a> {
     /// The object.
     pub object: &'a Object,
     /// Its texture, defined at least on the lattice.
@@ -34,7 +34,7 @@ pub struct Prepared<'a> {
 
 /// The image of a material point at one instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Imaged {
+pub(crate) struct Imaged {
     /// Position relative to the frame centre, px (x right, y down).
     pub pos: [f64; 2],
     /// Signed blur radius, px: negative before the point's focus time,
@@ -47,7 +47,7 @@ pub struct Imaged {
 /// Signed blur radius of depth `z` at time `t`: the radius from
 /// [`Camera::image_point`], negative before the focus time.
 #[inline]
-pub fn signed_radius(camera: &Camera, z_mm: f64, t_s: f64, radius_px: f64) -> f64 {
+pub(crate) fn signed_radius(camera: &Camera, z_mm: f64, t_s: f64, radius_px: f64) -> f64 {
     match camera.focus_time_unbounded_s(z_mm) {
         Some(tf) if t_s < tf => -radius_px,
         _ => radius_px,
@@ -156,7 +156,7 @@ impl Prepared<'_> {
 
 /// See [`Prepared::coverage`].
 #[inline]
-pub fn coverage(region: &Region, p: [f64; 2], side_px: f64) -> f64 {
+pub(crate) fn coverage(region: &Region, p: [f64; 2], side_px: f64) -> f64 {
     let h = side_px / 2.0;
     match region {
         Region::Frame => 1.0,
@@ -218,7 +218,7 @@ pub fn coverage(region: &Region, p: [f64; 2], side_px: f64) -> f64 {
 
 /// The range of `t = 0` depths an object takes over the material box
 /// `[x0, x1] x [y0, y1]`, mm.
-pub fn depth_range(depth: &Depth, x0: f64, x1: f64, y0: f64, y1: f64) -> (f64, f64) {
+pub(crate) fn depth_range(depth: &Depth, x0: f64, x1: f64, y0: f64, y1: f64) -> (f64, f64) {
     match depth {
         Depth::Constant { depth_mm } => (*depth_mm, *depth_mm),
         Depth::Plane { .. } => {
@@ -239,4 +239,58 @@ pub fn depth_range(depth: &Depth, x0: f64, x1: f64, y0: f64, y1: f64) -> (f64, f
             (lo, hi)
         }
     }
+}
+
+/// Geometry of the working grid.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Grid {
+    /// Rows.
+    pub(crate) rows: usize,
+    /// Columns.
+    pub(crate) cols: usize,
+    /// Margin, px.
+    pub(crate) margin: usize,
+    /// Sensor x of column 0, px from the frame centre.
+    pub(crate) x0: f64,
+    /// Sensor y of row 0.
+    pub(crate) y0: f64,
+}
+
+impl Grid {
+    /// The working grid of a frame with a margin.
+    pub(crate) fn new(width: usize, height: usize, margin: usize) -> Self {
+        Grid {
+            rows: height + 2 * margin,
+            cols: width + 2 * margin,
+            margin,
+            x0: -(margin as f64) - (width as f64 - 1.0) / 2.0,
+            y0: -(margin as f64) - (height as f64 - 1.0) / 2.0,
+        }
+    }
+}
+
+
+/// Transmittance at sensor position `y` at time `t` of the surfaces in front
+/// of object `k`: the product of `1 - alpha` over them, alpha being their
+/// lattice coverage ([`Prepared::lattice_coverage`], bilinear) at the
+/// material point imaged at `y`.
+pub(crate) fn transmittance(
+    camera: &Camera,
+    preps: &[Prepared],
+    k: usize,
+    y: [f64; 2],
+    t: f64,
+) -> f64 {
+    let mut trans = 1.0;
+    for prep in &preps[..k] {
+        if prep.is_point() {
+            continue;
+        }
+        let p = prep.inverse(camera, y, t, prep.object.depth.at(y[0], y[1]));
+        trans *= 1.0 - prep.lattice_coverage(p, 0.5);
+        if trans <= 0.0 {
+            return 0.0;
+        }
+    }
+    trans
 }

@@ -6,7 +6,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, Poisson};
 
-use crate::scene::Noise;
+use crate::model::Noise;
 
 /// Salt mixed into the scene seed for the noise stream, so that noise and
 /// textures draw from independent streams.

@@ -1,15 +1,11 @@
-//! Scenes: objects with a region, a texture, a depth and a motion, and the
-//! scene TOML file that describes them.
+//! Scene files: the TOML types, the parser and its error messages.
 //!
-//! A [`Scene`] can be built in code or read with [`load_scene`] /
-//! [`parse_scene`]. The file format is documented in the crate docs.
-//!
-//! # Coordinates
-//!
-//! Positions in a scene are *material coordinates*: pixels of the image of
-//! the scene at `t = 0`, relative to the frame centre, x right, y down. A
-//! texture, a mask or a depth map is centred on the frame centre with one
-//! element per pixel. Depths are object distances at `t = 0`, mm.
+//! The format is documented in the crate docs ("Scene files"). Every error
+//! names the file and the field as written (`scene.toml: [depth] depth_mm:
+//! ...`, `scene.toml: objects[1].region.disc.radius_px: ...`) and keeps its
+//! kind: a file that cannot be read is [`Error::Io`], unacceptable contents
+//! of the scene file or of a file it names are [`Error::Format`], a scene
+//! beyond a size limit is [`Error::TooLarge`].
 
 use std::path::{Path, PathBuf};
 
@@ -17,492 +13,12 @@ use ipsf_core::{Error, Limits, Result};
 use ipsf_optics::Camera;
 use serde::Deserialize;
 
+use crate::model::{Depth, Motion, Noise, Object, Region, RenderOptions, Scene, TextureSource};
 use crate::texture::Texture;
 
-/// What an object shows.
-#[derive(Clone, Debug, PartialEq)]
-pub enum TextureSource {
-    /// A uniform grey level in `[0, 1]`.
-    Constant(f32),
-    /// Printed characters ([`crate::texture::characters`]).
-    Characters {
-        /// Height of a character, px.
-        char_height_px: f64,
-    },
-    /// A resolution chart ([`crate::texture::chart`]).
-    Chart,
-    /// Dead leaves ([`crate::texture::dead_leaves`]).
-    DeadLeaves {
-        /// Smallest disc radius, px.
-        radius_min_px: f64,
-        /// Largest disc radius, px.
-        radius_max_px: f64,
-    },
-    /// An image (grey), centred on the frame.
-    Image(Texture),
-}
-
-/// Where an object is, in material coordinates (it moves with the object).
-#[derive(Clone, Debug, PartialEq)]
-pub enum Region {
-    /// Everywhere.
-    Frame,
-    /// An axis-aligned rectangle.
-    Rectangle {
-        /// Centre, px.
-        center_px: [f64; 2],
-        /// Width and height, px.
-        size_px: [f64; 2],
-    },
-    /// A disc.
-    Disc {
-        /// Centre, px.
-        center_px: [f64; 2],
-        /// Radius, px.
-        radius_px: f64,
-    },
-    /// A coverage mask in `[0, 1]` (bilinear between elements, 0 outside),
-    /// centred on the frame.
-    Mask(Texture),
-    /// A point light: all of the object's light comes from one point, with
-    /// total flux (intensity x px^2) equal to the texture value there.
-    Point {
-        /// Position, px.
-        center_px: [f64; 2],
-    },
-}
-
-/// Depth of an object's points at `t = 0`, mm (attached to the material, so a
-/// rotating tilted plane carries its tilt with it).
-#[derive(Clone, Debug, PartialEq)]
-pub enum Depth {
-    /// The same everywhere.
-    Constant {
-        /// Depth, mm.
-        depth_mm: f64,
-    },
-    /// A plane: `center_mm + gx x + gy y` at material `(x, y)`.
-    Plane {
-        /// Depth at the frame centre, mm.
-        center_mm: f64,
-        /// Gradient, mm per px along x and y.
-        gradient_mm_per_px: [f64; 2],
-    },
-    /// A depth map in mm (bilinear between elements, mirror-extended),
-    /// centred on the frame.
-    Map(Texture),
-}
-
-impl Depth {
-    /// Depth at material `(x, y)`, mm.
-    #[inline]
-    pub fn at(&self, x: f64, y: f64) -> f64 {
-        match self {
-            Depth::Constant { depth_mm } => *depth_mm,
-            Depth::Plane {
-                center_mm,
-                gradient_mm_per_px: [gx, gy],
-            } => center_mm + gx * x + gy * y,
-            Depth::Map(t) => t.bilinear(x, y),
-        }
-    }
-
-    /// Whether the depth is the same everywhere.
-    pub fn is_uniform(&self) -> bool {
-        matches!(self, Depth::Constant { .. })
-    }
-}
-
-/// An object's motion during the exposure: the sum of a translation, a
-/// rotation and a zoom, all zero by default.
-///
-/// A material point `p` (its position at `t = 0`) is at
-/// `q(t) = c_z + exp(k t) R(w t) (p - c_r) + (c_r - c_z) ... `, precisely:
-/// first rotated by `w t` counter-clockwise on screen about `c_r`, then scaled
-/// by `exp(k t)` about `c_z`, then shifted by `v t`, all in px; in the scene it
-/// is then shifted by `velocity_mm_per_s t` and its depth changes by
-/// `axial_mm_per_s t`.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Motion {
-    /// Translation on the sensor, px/s, `(x, y)` (y down).
-    pub translation_px_per_s: [f64; 2],
-    /// Translation in the scene, mm/s, `(x, y)` (y down as in the image).
-    pub velocity_mm_per_s: [f64; 2],
-    /// Rotation rate, degrees per second, counter-clockwise on screen.
-    pub rotation_deg_per_s: f64,
-    /// Centre of rotation, px.
-    pub rotation_center_px: [f64; 2],
-    /// Zoom rate `k`: the image scale is `exp(k t)`, 1/s.
-    pub zoom_rate_per_s: f64,
-    /// Centre of the zoom, px.
-    pub zoom_center_px: [f64; 2],
-    /// Motion along the optical axis, mm/s (positive: away from the camera).
-    pub axial_mm_per_s: f64,
-}
-
-impl Motion {
-    /// Whether nothing moves.
-    pub fn is_static(&self) -> bool {
-        *self
-            == Motion {
-                rotation_center_px: self.rotation_center_px,
-                zoom_center_px: self.zoom_center_px,
-                ..Motion::default()
-            }
-    }
-
-    /// `q(t)` for material `p`, the in-plane motion in px (before the
-    /// scene-space velocity).
-    #[inline]
-    pub fn forward_px(&self, p: [f64; 2], t_s: f64) -> [f64; 2] {
-        let (s, c) = (self.rotation_deg_per_s.to_radians() * t_s).sin_cos();
-        let [cx, cy] = self.rotation_center_px;
-        let (dx, dy) = (p[0] - cx, p[1] - cy);
-        // Counter-clockwise on screen with y down: (dx, dy) -> (c dx + s dy, -s dx + c dy).
-        let (rx, ry) = (cx + c * dx + s * dy, cy - s * dx + c * dy);
-        let k = (self.zoom_rate_per_s * t_s).exp();
-        let [zx, zy] = self.zoom_center_px;
-        let [vx, vy] = self.translation_px_per_s;
-        [zx + k * (rx - zx) + vx * t_s, zy + k * (ry - zy) + vy * t_s]
-    }
-
-    /// The map of [`Motion::inverse_px`] at time `t_s` as an affine
-    /// map `p = A q + b` (it is one: a translation, a scale and a rotation),
-    /// so that its `exp` and `sin_cos` are evaluated once per instant, not
-    /// once per point.
-    pub fn inverse_affine(&self, t_s: f64) -> Affine {
-        let [vx, vy] = self.translation_px_per_s;
-        let k = (self.zoom_rate_per_s * t_s).exp();
-        let [zx, zy] = self.zoom_center_px;
-        let (s, c) = (self.rotation_deg_per_s.to_radians() * t_s).sin_cos();
-        let [cx, cy] = self.rotation_center_px;
-        // r = (q - v t - z) / k + z, d = r - c_r, p = c_r + R d with
-        // R = [[c, -s], [s, c]].
-        let (ox, oy) = (zx - (vx * t_s + zx) / k - cx, zy - (vy * t_s + zy) / k - cy);
-        Affine {
-            a: [[c / k, -s / k], [s / k, c / k]],
-            b: [cx + c * ox - s * oy, cy + s * ox + c * oy],
-        }
-    }
-}
-
-/// An affine map of the plane, `p = a q + b`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Affine {
-    /// Linear part, row-major.
-    pub a: [[f64; 2]; 2],
-    /// Offset, px.
-    pub b: [f64; 2],
-}
-
-impl Affine {
-    /// `a q + b`.
-    #[inline]
-    pub fn apply(&self, q: [f64; 2]) -> [f64; 2] {
-        [
-            self.a[0][0] * q[0] + self.a[0][1] * q[1] + self.b[0],
-            self.a[1][0] * q[0] + self.a[1][1] * q[1] + self.b[1],
-        ]
-    }
-}
-
-impl Motion {
-    /// The inverse of [`Motion::forward_px`] at time `t_s`.
-    #[inline]
-    pub fn inverse_px(&self, q: [f64; 2], t_s: f64) -> [f64; 2] {
-        let [vx, vy] = self.translation_px_per_s;
-        let k = (self.zoom_rate_per_s * t_s).exp();
-        let [zx, zy] = self.zoom_center_px;
-        let rx = zx + (q[0] - vx * t_s - zx) / k;
-        let ry = zy + (q[1] - vy * t_s - zy) / k;
-        let (s, c) = (self.rotation_deg_per_s.to_radians() * t_s).sin_cos();
-        let [cx, cy] = self.rotation_center_px;
-        let (dx, dy) = (rx - cx, ry - cy);
-        [cx + c * dx - s * dy, cy + s * dx + c * dy]
-    }
-}
-
-/// One object of a scene.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Object {
-    /// Name, for messages and `meta.json`.
-    pub name: String,
-    /// Where it is.
-    pub region: Region,
-    /// What it shows.
-    pub texture: TextureSource,
-    /// How far it is.
-    pub depth: Depth,
-    /// How it moves.
-    pub motion: Motion,
-}
-
-impl Object {
-    /// A static object filling the frame.
-    pub fn backdrop(texture: TextureSource, depth: Depth) -> Self {
-        Object {
-            name: "backdrop".into(),
-            region: Region::Frame,
-            texture,
-            depth,
-            motion: Motion::default(),
-        }
-    }
-}
-
-/// Noise added to the capture.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Noise {
-    /// Standard deviation of Gaussian read noise on the `[0, 1]` scale.
-    pub sigma: f64,
-    /// Full-well capacity, electrons, for Poisson shot noise (`None`: none).
-    pub full_well_electrons: Option<f64>,
-    /// Quantisation to 8 or 16 bits (`None`: none in `observed.npy`).
-    pub bit_depth: Option<u8>,
-}
-
-/// Numerical settings of the renderer.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RenderOptions {
-    /// Largest motion or radius change of any point between time samples,
-    /// px. By default, 0.5.
-    pub max_step_px: f64,
-    /// Spacing of the blur radii between which the fast renderer
-    /// interpolates, px. By default, 0.5.
-    pub radius_spacing_px: f64,
-}
-
-impl Default for RenderOptions {
-    fn default() -> Self {
-        RenderOptions {
-            max_step_px: 0.5,
-            radius_spacing_px: 0.5,
-        }
-    }
-}
-
-/// A scene: what the camera looks at, and how the capture is made noisy.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Scene {
-    /// Frame width, px.
-    pub width_px: usize,
-    /// Frame height, px.
-    pub height_px: usize,
-    /// Seed of every random choice (textures, noise).
-    pub seed: u64,
-    /// Noise.
-    pub noise: Noise,
-    /// Objects, front to back: an object hides those after it.
-    pub objects: Vec<Object>,
-    /// Renderer settings.
-    pub render: RenderOptions,
-}
-
-impl Scene {
-    /// A noise-free scene of one static object filling the frame.
-    pub fn single(width_px: usize, height_px: usize, texture: TextureSource, depth: Depth) -> Self {
-        Scene {
-            width_px,
-            height_px,
-            seed: 0,
-            noise: Noise::default(),
-            objects: vec![Object::backdrop(texture, depth)],
-            render: RenderOptions::default(),
-        }
-    }
-
-    /// Checks the scene against `camera`: sizes, values in range, depths the
-    /// camera can image.
-    ///
-    /// # Errors
-    /// [`Error::Invalid`] naming the field.
-    pub fn validate(&self, camera: &Camera) -> Result<()> {
-        if self.width_px == 0 || self.height_px == 0 {
-            return Err(Error::invalid(
-                "width_px/height_px",
-                "frame must be at least 1 x 1 px",
-            ));
-        }
-        let max_pixels = Limits::default().max_pixels;
-        let pixels = (self.width_px as u64).checked_mul(self.height_px as u64);
-        if pixels.is_none_or(|p| p > max_pixels) {
-            return Err(Error::too_large(
-                "width_px/height_px",
-                format!(
-                    "frame {} x {} px exceeds the limit of {max_pixels} pixels",
-                    self.width_px, self.height_px
-                ),
-            ));
-        }
-        if self.objects.is_empty() {
-            return Err(Error::invalid(
-                "objects",
-                "a scene needs at least one object",
-            ));
-        }
-        finite_nonneg("noise_sigma", self.noise.sigma)?;
-        if let Some(fw) = self.noise.full_well_electrons {
-            if !(fw.is_finite() && fw > 0.0) {
-                return Err(Error::invalid(
-                    "full_well_electrons",
-                    format!("must be positive, got {fw}"),
-                ));
-            }
-        }
-        if let Some(b) = self.noise.bit_depth {
-            if b != 8 && b != 16 {
-                return Err(Error::invalid(
-                    "bit_depth",
-                    format!("must be 8 or 16, got {b}"),
-                ));
-            }
-        }
-        let r = &self.render;
-        if !(r.max_step_px.is_finite() && r.max_step_px > 0.0 && r.max_step_px <= 4.0) {
-            return Err(Error::invalid("render.max_step_px", "must be in (0, 4]"));
-        }
-        if !(r.radius_spacing_px.is_finite()
-            && r.radius_spacing_px >= 0.05
-            && r.radius_spacing_px <= 4.0)
-        {
-            return Err(Error::invalid(
-                "render.radius_spacing_px",
-                "must be in [0.05, 4]",
-            ));
-        }
-        for (k, o) in self.objects.iter().enumerate() {
-            let at = |f: &str| format!("objects[{k}].{f}");
-            match &o.texture {
-                TextureSource::Constant(v) if !(0.0..=1.0).contains(v) => {
-                    return Err(Error::invalid(
-                        at("texture.value"),
-                        format!("must be in [0, 1], got {v}"),
-                    ));
-                }
-                TextureSource::Characters { char_height_px }
-                    if !(*char_height_px >= 2.0 && char_height_px.is_finite()) =>
-                {
-                    return Err(Error::invalid(
-                        at("texture.char_height_px"),
-                        "must be >= 2 px",
-                    ));
-                }
-                TextureSource::DeadLeaves {
-                    radius_min_px,
-                    radius_max_px,
-                } if !(*radius_min_px >= 0.5
-                    && radius_min_px <= radius_max_px
-                    && radius_max_px.is_finite()) =>
-                {
-                    return Err(Error::invalid(
-                        at("texture"),
-                        "needs 0.5 <= radius_min_px <= radius_max_px",
-                    ));
-                }
-                _ => {}
-            }
-            match &o.region {
-                Region::Rectangle { center_px, size_px } => {
-                    finite2(&at("region.rectangle.center_px"), *center_px)?;
-                    if !(size_px[0] > 0.0
-                        && size_px[1] > 0.0
-                        && size_px.iter().all(|v| v.is_finite()))
-                    {
-                        return Err(Error::invalid(
-                            at("region.rectangle.size_px"),
-                            "must be positive",
-                        ));
-                    }
-                }
-                Region::Disc {
-                    center_px,
-                    radius_px,
-                } => {
-                    finite2(&at("region.disc.center_px"), *center_px)?;
-                    if !(*radius_px > 0.0 && radius_px.is_finite()) {
-                        return Err(Error::invalid(
-                            at("region.disc.radius_px"),
-                            "must be positive",
-                        ));
-                    }
-                }
-                Region::Point { center_px } => finite2(&at("region.point.center_px"), *center_px)?,
-                Region::Frame | Region::Mask(_) => {}
-            }
-            let m = &o.motion;
-            for (f, v) in [
-                ("motion.translation", m.translation_px_per_s[0]),
-                ("motion.translation", m.translation_px_per_s[1]),
-                (
-                    "motion.translation.velocity_mm_per_s",
-                    m.velocity_mm_per_s[0],
-                ),
-                (
-                    "motion.translation.velocity_mm_per_s",
-                    m.velocity_mm_per_s[1],
-                ),
-                ("motion.rotation.rate_deg_per_s", m.rotation_deg_per_s),
-                ("motion.zoom.scale_rate_per_s", m.zoom_rate_per_s),
-                ("motion.zoom.axial_velocity_mm_per_s", m.axial_mm_per_s),
-            ] {
-                if !v.is_finite() {
-                    return Err(Error::invalid(at(f), "must be finite"));
-                }
-            }
-            // Depths: check the depth range the object takes during the
-            // exposure over (a generous box around) the frame.
-            let half_t = camera.exposure_s() / 2.0;
-            let (hw, hh) = (self.width_px as f64, self.height_px as f64);
-            let mut zs = vec![];
-            match &o.depth {
-                Depth::Constant { depth_mm } => zs.push(*depth_mm),
-                Depth::Plane { .. } => {
-                    for &(x, y) in &[(-hw, -hh), (hw, -hh), (-hw, hh), (hw, hh), (0.0, 0.0)] {
-                        zs.push(o.depth.at(x, y));
-                    }
-                }
-                Depth::Map(t) => {
-                    let lo = t.data().iter().cloned().fold(f32::INFINITY, f32::min) as f64;
-                    let hi = t.data().iter().cloned().fold(f32::NEG_INFINITY, f32::max) as f64;
-                    zs.extend([lo, hi]);
-                }
-            }
-            for z in zs {
-                for dz in [-half_t * m.axial_mm_per_s, 0.0, half_t * m.axial_mm_per_s] {
-                    if !(z + dz).is_finite() {
-                        return Err(Error::invalid(at("depth"), "must be finite"));
-                    }
-                    camera
-                        .check_depth(z + dz)
-                        .map_err(|e| Error::invalid(at("depth"), e.to_string()))?;
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
-fn finite_nonneg(what: &str, v: f64) -> Result<()> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(Error::invalid(
-            what,
-            format!("must be finite and >= 0, got {v}"),
-        ))
-    }
-}
-
-fn finite2(what: &str, v: [f64; 2]) -> Result<()> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(Error::invalid(what, "must be finite"))
-    }
-}
-
-// ---------------------------------------------------------------------------
-// The scene file.
+/// Largest scene file read, bytes (scene files are a few kB; the bound keeps
+/// a path to an endless stream such as `/dev/zero` from filling memory).
+pub const MAX_SCENE_FILE_BYTES: u64 = 1 << 20;
 
 #[derive(Deserialize, Debug)]
 #[serde(deny_unknown_fields)]
@@ -644,13 +160,28 @@ pub struct Overrides {
     pub size_px: Option<(usize, usize)>,
 }
 
-/// Reads a scene file and the camera it names or embeds.
+/// A scene read from a file, with its camera and the files it read.
+#[derive(Clone, Debug)]
+pub struct LoadedScene {
+    /// The scene, validated against `camera`.
+    pub scene: Scene,
+    /// The camera the file names or embeds.
+    pub camera: Camera,
+    /// Every file the scene names (camera, textures, masks, depth maps), as
+    /// resolved against the scene's folder: a caller writing outputs can
+    /// refuse to overwrite one of them.
+    pub inputs: Vec<PathBuf>,
+}
+
+/// Reads a scene file (at most [`MAX_SCENE_FILE_BYTES`]) and the camera it
+/// names or embeds; relative paths in it are resolved against its folder.
 ///
 /// # Errors
-/// [`Error::Io`] if a file cannot be read; [`Error::Invalid`] naming the file
-/// and field for anything unacceptable.
-pub fn load_scene(path: &Path, overrides: &Overrides) -> Result<(Scene, Camera)> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+/// [`Error::Io`] if a file cannot be read; [`Error::Format`] naming the file
+/// and field for unacceptable contents; [`Error::TooLarge`] for a frame or
+/// a file over the limits.
+pub fn load_scene(path: &Path, overrides: &Overrides) -> Result<LoadedScene> {
+    let text = read_bounded(path)?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     parse_scene(&text, &path.display().to_string(), &base, overrides)
 }
@@ -665,17 +196,20 @@ pub fn parse_scene(
     origin: &str,
     base: &Path,
     overrides: &Overrides,
-) -> Result<(Scene, Camera)> {
-    let inv = |what: &str, msg: String| Error::invalid(format!("{origin}: {what}"), msg);
+) -> Result<LoadedScene> {
+    // Unacceptable contents of the scene file itself.
+    let bad = |what: &str, msg: &str| Error::format(origin, format!("{what}: {msg}"));
     let file: SceneFile = toml::from_str(text)
-        .map_err(|e| Error::invalid(origin.to_string(), e.to_string().trim().replace('\n', " ")))?;
+        .map_err(|e| Error::format(origin, e.to_string().trim().replace('\n', " ")))?;
+    let mut inputs = Vec::new();
     let camera = match &file.camera {
         CameraRef::Path(p) => {
             let p = base.join(p);
-            Camera::from_file(&p).map_err(|e| inv("camera", e.to_string()))?
+            inputs.push(p.clone());
+            Camera::from_file(&p).map_err(|e| prefix(e, origin, "camera"))?
         }
         CameraRef::Inline(t) => {
-            let s = toml::to_string(t).map_err(|e| inv("camera", e.to_string()))?;
+            let s = toml::to_string(t).map_err(|e| bad("[camera]", &e.to_string()))?;
             Camera::from_toml_str(&s, &format!("{origin} [camera]"))
                 .map_err(|e| prefix(e, origin, "[camera]"))?
         }
@@ -718,24 +252,24 @@ pub fn parse_scene(
     for &k in &order {
         let o = &objects_in[k];
         let at = |f: &str| format!("objects[{k}].{f}");
-        let tex = o
-            .texture
-            .clone()
-            .or_else(|| file.texture.clone())
-            .ok_or_else(|| {
-                inv(
-                    &at("texture"),
-                    "missing (and no scene-level [texture])".into(),
-                )
-            })?;
-        let texture =
-            texture_from(&tex, base, limits()).map_err(|e| prefix(e, origin, &at("texture")))?;
-        let dep = o
-            .depth
-            .clone()
-            .or_else(|| file.depth.clone())
-            .ok_or_else(|| inv(&at("depth"), "missing (and no scene-level [depth])".into()))?;
-        let depth = depth_from(&dep, base, &camera).map_err(|e| prefix(e, origin, &at("depth")))?;
+        // Each table is named where it is written: in the object, or the
+        // scene-level one it falls back to.
+        let (tex, tex_at) = match (&o.texture, &file.texture) {
+            (Some(t), _) => (t, at("texture")),
+            (None, Some(t)) => (t, "[texture]".to_string()),
+            (None, None) => {
+                return Err(bad(&at("texture"), "missing (and no scene-level [texture])"));
+            }
+        };
+        let texture = texture_from(tex, base, limits(), &mut inputs)
+            .map_err(|e| prefix(e, origin, &tex_at))?;
+        let (dep, dep_at) = match (&o.depth, &file.depth) {
+            (Some(d), _) => (d, at("depth")),
+            (None, Some(d)) => (d, "[depth]".to_string()),
+            (None, None) => return Err(bad(&at("depth"), "missing (and no scene-level [depth])")),
+        };
+        let depth = depth_from(dep, base, &camera, &mut inputs)
+            .map_err(|e| prefix(e, origin, &dep_at))?;
         let region = match &o.region {
             None | Some(RegionFile::Frame) => Region::Frame,
             Some(RegionFile::Rectangle(r)) => Region::Rectangle {
@@ -750,7 +284,9 @@ pub fn parse_scene(
                 center_px: p.center_px,
             },
             Some(RegionFile::Mask(p)) => {
-                let t = read_grey(&base.join(p), limits())
+                let path = base.join(p);
+                inputs.push(path.clone());
+                let t = read_grey(&path, limits())
                     .map_err(|e| prefix(e, origin, &at("region.mask")))?;
                 Region::Mask(t)
             }
@@ -765,9 +301,9 @@ pub fn parse_scene(
                 }
                 (None, None, Some(v)) => motion.velocity_mm_per_s = v,
                 _ => {
-                    return Err(inv(
+                    return Err(bad(
                         &at("motion.translation"),
-                        "give either direction_deg and speed_px_per_s, or velocity_mm_per_s".into(),
+                        "give either direction_deg and speed_px_per_s, or velocity_mm_per_s",
                     ));
                 }
             }
@@ -782,9 +318,9 @@ pub fn parse_scene(
                 (Some(k), None) => motion.zoom_rate_per_s = k,
                 (None, Some(v)) => motion.axial_mm_per_s = v,
                 _ => {
-                    return Err(inv(
+                    return Err(bad(
                         &at("motion.zoom"),
-                        "give either scale_rate_per_s or axial_velocity_mm_per_s".into(),
+                        "give either scale_rate_per_s or axial_velocity_mm_per_s",
                     ));
                 }
             }
@@ -805,8 +341,56 @@ pub fn parse_scene(
         objects,
         render,
     };
-    scene.validate(&camera).map_err(|e| prefix(e, origin, ""))?;
-    Ok((scene, camera))
+    // The model's field names are those of the file, except that objects
+    // are numbered in front-to-back order; name them as written.
+    scene.validate(&camera).map_err(|e| {
+        let e = match e {
+            Error::Invalid { what, message } => Error::Invalid {
+                what: renumber(&what, &order),
+                message,
+            },
+            other => other,
+        };
+        prefix(e, origin, "")
+    })?;
+    Ok(LoadedScene {
+        scene,
+        camera,
+        inputs,
+    })
+}
+
+/// `objects[i]...` (front-to-back index `i`) as `objects[order[i]]...`, the
+/// index in the file.
+fn renumber(what: &str, order: &[usize]) -> String {
+    let Some(rest) = what.strip_prefix("objects[") else {
+        return what.to_string();
+    };
+    let Some((num, tail)) = rest.split_once(']') else {
+        return what.to_string();
+    };
+    match num.parse::<usize>().ok().and_then(|i| order.get(i)) {
+        Some(k) => format!("objects[{k}]{tail}"),
+        None => what.to_string(),
+    }
+}
+
+/// The text of `path`, reading at most [`MAX_SCENE_FILE_BYTES`] + 1 bytes
+/// (as [`Camera::from_file`] does for camera files).
+fn read_bounded(path: &Path) -> Result<String> {
+    use std::io::Read as _;
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_SCENE_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > MAX_SCENE_FILE_BYTES {
+        return Err(Error::format(
+            path,
+            format!("larger than {MAX_SCENE_FILE_BYTES} bytes; not a scene file"),
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| Error::format(path, format!("not UTF-8 text: {e}")))
 }
 
 fn limits() -> &'static Limits {
@@ -814,31 +398,50 @@ fn limits() -> &'static Limits {
     L.get_or_init(Limits::default)
 }
 
-/// Puts `origin: field` in front of an error's subject.
+/// Puts `origin: field` in front of an error from reading the scene file
+/// (or a file it names), keeping its kind: unacceptable values
+/// ([`Error::Invalid`]) become [`Error::Format`] of the scene file (bad
+/// contents, exit 1 at the command line, like a camera file), I/O and
+/// format errors of a named file stay I/O and format errors, naming both
+/// files.
 fn prefix(e: Error, origin: &str, field: &str) -> Error {
-    let sep = if field.is_empty() {
-        String::new()
-    } else {
-        format!(" {field}")
+    let at = |s: &str| {
+        if field.is_empty() {
+            format!("{origin}: {s}")
+        } else {
+            format!("{origin}: {field}: {s}")
+        }
     };
     match e {
-        Error::Invalid { what, message } if !what.starts_with(origin) => Error::Invalid {
-            what: format!("{origin}:{sep}: {what}"),
-            message,
-        },
-        Error::TooLarge { what, message } if !what.starts_with(origin) => Error::TooLarge {
-            what: format!("{origin}:{sep}: {what}"),
-            message,
-        },
-        Error::Format { path, message } => Error::Invalid {
-            what: format!("{origin}:{sep}: {}", path.display()),
-            message,
-        },
-        Error::Io { path, source } => Error::Invalid {
-            what: format!("{origin}:{sep}: {}", path.display()),
-            message: source.to_string(),
+        Error::Invalid { what, message } => {
+            let what = what
+                .strip_prefix(origin)
+                .map(|w| w.trim_start_matches([':', ' ']).to_string())
+                .unwrap_or(what);
+            Error::format(origin, format!("{}: {message}", at_field(field, &what)))
+        }
+        Error::TooLarge { what, message } if !what.starts_with(origin) => {
+            Error::too_large(at(&what), message)
+        }
+        Error::Format { path, message } if !path.to_string_lossy().starts_with(origin) => {
+            Error::format(at(&path.display().to_string()), message)
+        }
+        Error::Io { path, source } => Error::Io {
+            path: PathBuf::from(at(&path.display().to_string())),
+            source,
         },
         other => other,
+    }
+}
+
+/// The field `what` of the table `field`, as written: `[depth] depth_mm`
+/// for a scene-level table, `objects[0].depth.depth_mm` in an object.
+fn at_field(field: &str, what: &str) -> String {
+    match (field.is_empty(), what.is_empty()) {
+        (true, _) => what.to_string(),
+        (false, true) => field.to_string(),
+        (false, false) if field.ends_with(']') => format!("{field} {what}"),
+        (false, false) => format!("{field}.{what}"),
     }
 }
 
@@ -857,18 +460,22 @@ fn read_grey(path: &PathBuf, limits: &Limits) -> Result<Texture> {
     Ok(Texture::centred(plane))
 }
 
-fn texture_from(t: &TextureFile, base: &Path, limits: &Limits) -> Result<TextureSource> {
+/// The texture a `[texture]` table describes; field names in errors are
+/// relative to the table. A texture file read is added to `inputs`.
+fn texture_from(
+    t: &TextureFile,
+    base: &Path,
+    limits: &Limits,
+    inputs: &mut Vec<PathBuf>,
+) -> Result<TextureSource> {
     let n = t.builtin.is_some() as u8 + t.path.is_some() as u8 + t.value.is_some() as u8;
     if n != 1 {
-        return Err(Error::invalid(
-            "texture",
-            "give exactly one of builtin, path, value",
-        ));
+        return Err(Error::invalid("", "give exactly one of builtin, path, value"));
     }
     let no = |field: &str, v: Option<f64>| -> Result<()> {
         if v.is_some() {
             Err(Error::invalid(
-                format!("texture.{field}"),
+                field,
                 "does not apply to this texture; remove it",
             ))
         } else {
@@ -885,7 +492,9 @@ fn texture_from(t: &TextureFile, base: &Path, limits: &Limits) -> Result<Texture
         no("char_height_px", t.char_height_px)?;
         no("radius_min_px", t.radius_min_px)?;
         no("radius_max_px", t.radius_max_px)?;
-        return Ok(TextureSource::Image(read_grey(&base.join(p), limits)?));
+        let path = base.join(p);
+        inputs.push(path.clone());
+        return Ok(TextureSource::Image(read_grey(&path, limits)?));
     }
     match t.builtin.as_deref() {
         Some("characters") => {
@@ -909,28 +518,47 @@ fn texture_from(t: &TextureFile, base: &Path, limits: &Limits) -> Result<Texture
             })
         }
         Some(other) => Err(Error::invalid(
-            "texture.builtin",
+            "builtin",
             format!("unknown builtin '{other}' (use characters, chart or dead-leaves)"),
         )),
         None => unreachable!("counted above"),
     }
 }
 
-fn depth_from(d: &DepthFile, base: &Path, camera: &Camera) -> Result<Depth> {
+/// A depth value written in the file: finite and one the camera images.
+fn check_depth_value(camera: &Camera, field: &str, z_mm: f64) -> Result<()> {
+    if !z_mm.is_finite() {
+        return Err(Error::invalid(field, format!("must be finite, got {z_mm}")));
+    }
+    camera
+        .check_depth(z_mm)
+        .map_err(|e| Error::invalid(field, e.to_string()))
+}
+
+/// The depth a `[depth]` table describes; field names in errors are relative
+/// to the table. A depth-map file read is added to `inputs`.
+fn depth_from(
+    d: &DepthFile,
+    base: &Path,
+    camera: &Camera,
+    inputs: &mut Vec<PathBuf>,
+) -> Result<Depth> {
     let plane =
         d.center_mm.is_some() || d.gradient_mm_per_px.is_some() || d.gradient_mm_per_mm.is_some();
     let n = d.depth_mm.is_some() as u8 + plane as u8 + d.path.is_some() as u8;
     if n != 1 {
         return Err(Error::invalid(
-            "depth",
+            "",
             "give exactly one of depth_mm, a plane (center_mm with gradient_mm_per_px or gradient_mm_per_mm), or path",
         ));
     }
     if let Some(z) = d.depth_mm {
+        check_depth_value(camera, "depth_mm", z)?;
         return Ok(Depth::Constant { depth_mm: z });
     }
     if let Some(p) = &d.path {
         let path = base.join(p);
+        inputs.push(path.clone());
         let img = ipsf_core::io::read_image(&path, limits())?;
         if img.channels() != 1 {
             return Err(Error::format(
@@ -942,86 +570,28 @@ fn depth_from(d: &DepthFile, base: &Path, camera: &Camera) -> Result<Depth> {
     }
     let center_mm = d
         .center_mm
-        .ok_or_else(|| Error::invalid("depth.center_mm", "missing (a tilted plane needs it)"))?;
+        .ok_or_else(|| Error::invalid("center_mm", "missing (a tilted plane needs it)"))?;
+    check_depth_value(camera, "center_mm", center_mm)?;
     let gradient_mm_per_px = match (d.gradient_mm_per_px, d.gradient_mm_per_mm) {
         (Some(g), None) => g,
         (None, Some([gx, gy])) => {
             // mm of depth per mm of lateral scene distance -> per px: one px
             // at the centre depth is pitch / M(center, 0) mm in the scene.
-            camera
-                .check_depth(center_mm)
-                .map_err(|e| Error::invalid("depth.center_mm", e.to_string()))?;
             let mm_per_px = camera.pixel_pitch_mm() / camera.magnification(center_mm, 0.0);
             [gx * mm_per_px, gy * mm_per_px]
         }
         _ => {
             return Err(Error::invalid(
-                "depth",
+                "",
                 "a plane needs exactly one of gradient_mm_per_px, gradient_mm_per_mm",
             ));
         }
     };
+    if !gradient_mm_per_px.iter().all(|g| g.is_finite()) {
+        return Err(Error::invalid("gradient", "must be finite"));
+    }
     Ok(Depth::Plane {
         center_mm,
         gradient_mm_per_px,
     })
-}
-
-#[cfg(test)]
-mod tests {
-
-    #[test]
-    fn inverse_affine_equals_inverse_px() {
-        // Second method: the per-point formula of inverse_px.
-        let m = Motion {
-            translation_px_per_s: [3.0, -2.0],
-            rotation_deg_per_s: 25.0,
-            rotation_center_px: [4.0, -7.0],
-            zoom_rate_per_s: 0.3,
-            zoom_center_px: [-5.0, 2.0],
-            ..Motion::default()
-        };
-        for &t in &[-0.5, -0.1, 0.0, 0.37] {
-            let a = m.inverse_affine(t);
-            for &q in &[[0.0, 0.0], [100.0, -40.0], [-13.5, 77.25]] {
-                let (x, y) = (a.apply(q), m.inverse_px(q, t));
-                assert!((x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12);
-                // And it inverts forward_px.
-                let f = m.forward_px(x, t);
-                assert!((f[0] - q[0]).abs() < 1e-9 && (f[1] - q[1]).abs() < 1e-9);
-            }
-        }
-    }
-    use super::*;
-
-    #[test]
-    fn rotation_is_counter_clockwise_on_screen() {
-        // 90 deg/s for 1 s takes the point right of the centre to above it
-        // (y down, so "above" is negative y).
-        let m = Motion {
-            rotation_deg_per_s: 90.0,
-            ..Motion::default()
-        };
-        let q = m.forward_px([10.0, 0.0], 1.0);
-        assert!((q[0]).abs() < 1e-12 && (q[1] + 10.0).abs() < 1e-12, "{q:?}");
-    }
-
-    #[test]
-    fn inverse_undoes_forward() {
-        let m = Motion {
-            translation_px_per_s: [3.0, -2.0],
-            rotation_deg_per_s: 37.0,
-            rotation_center_px: [5.0, -4.0],
-            zoom_rate_per_s: 0.3,
-            zoom_center_px: [-2.0, 1.0],
-            ..Motion::default()
-        };
-        for &t in &[-0.5, -0.1, 0.0, 0.25, 0.5] {
-            let p = [7.5, -3.25];
-            let back = m.inverse_px(m.forward_px(p, t), t);
-            assert!((back[0] - p[0]).abs() < 1e-12 && (back[1] - p[1]).abs() < 1e-12);
-        }
-        assert!(!m.is_static());
-        assert!(Motion::default().is_static());
-    }
 }

@@ -196,6 +196,7 @@ fn fast_renderer_matches_reference_two_objects_rotation_tilt() {
     };
     let (fast, reference) = fast_and_reference(&scene, &cam);
     let rms = rms_interior(&fast, &reference, 0);
+    eprintln!("fast vs reference: rms {rms:.3e}");
     // Measured 2.6e-3: the error sits at the occluding disc's edge, where
     // the fast renderer composites pixel coverages and the reference
     // occludes individual scene points.
@@ -250,6 +251,7 @@ fn fast_renderer_matches_reference_perspective_axial_motion() {
     };
     let (fast, reference) = fast_and_reference(&scene, &cam);
     let rms = rms_interior(&fast, &reference, 0);
+    eprintln!("fast vs reference: rms {rms:.3e}");
     // Measured 1.25e-3, mostly at the card's occluding edge.
     assert!(rms < 2e-3, "rms {rms:.3e}");
 }
@@ -322,6 +324,7 @@ fn fast_renderer_matches_reference_single_moving_objects() {
         // for case 0, whose rotating corners bring in lattice points from
         // the edge of the reference's lattice).
         let rms = rms_interior(&fast, &reference, 4);
+        eprintln!("case {k}: fast vs reference rms {rms:.3e}");
         // Measured: 6e-4; 1.06e-3 (zoom: sub-pixel phases vary over the
         // frame); 2.9e-3 (rotating disc region: the fast renderer
         // interpolates texture (cubic) and coverage (bilinear) separately,
@@ -366,6 +369,7 @@ fn light_is_conserved_when_nothing_leaves_the_frame() {
     let cap = simulate(&scene, &cam).unwrap();
     let observed = cap.clean.sum();
     let sharp: f64 = cap.sharp.iter().map(|&v| v as f64).sum();
+    eprintln!("relative light change {:.3e}", (observed - sharp) / sharp);
     assert!(
         ((observed - sharp) / sharp).abs() < 1e-4,
         "{observed} vs {sharp}"
@@ -431,12 +435,9 @@ fn mu_map_holds_the_speed_ratios_and_meta_its_maximum() {
         at(x, y)
     );
     let max = m.iter().cloned().fold(0.0f64, f64::max);
-    assert_eq!(cap.meta["mu_max"].as_f64().unwrap(), max);
-    assert_eq!(
-        cap.meta["radius_px"].as_f64().unwrap(),
-        cam.kernel_radius_px(60.0)
-    );
-    assert_eq!(cap.meta["seed"].as_u64().unwrap(), 0);
+    assert_eq!(cap.meta.mu_max.unwrap(), max);
+    assert_eq!(cap.meta.radius_px, cam.kernel_radius_px(60.0));
+    assert_eq!(cap.meta.seed, 0);
 }
 
 #[test]
@@ -486,5 +487,5 @@ fn sharp_shows_moving_points_at_their_focus_time() {
         },
     );
     assert!((cap.sharp[[10, 12]] - 1.0).abs() < 1e-6);
-    assert!((cap.meta["focus_offset"].as_f64().unwrap() - 2.0 / 3.0).abs() < 1e-9);
+    assert!((cap.meta.focus_offset - 2.0 / 3.0).abs() < 1e-9);
 }
