@@ -1,0 +1,217 @@
+//! End-to-end calibration on synthetic shots against independent truth
+//! (issue 12, "What must hold"): a simulated camera (tests/common) with an
+//! aberrated kernel the calibration does not know photographs the target
+//! under uneven light and stray light, with Poisson-Gaussian noise, stored
+//! as sRGB 8 or 16 bit. The recovered kernel, after removing the
+//! translation ambiguity, must be at most half as far (L1) from the truth
+//! as the ideal model kernel is, and under 0.10; deblurring a photograph
+//! with it must lose at most 0.7 dB against the true kernel and gain at
+//! least 0.5 dB over the ideal one.
+
+mod common;
+
+use common::{Aberration, Capture, View};
+use ipsf_calib::{CalibrateOptions, Target, calibrate};
+use ipsf_core::{Image, Plane, Transfer};
+use ipsf_psf::{FnTrajectory, NumericOptions, Sizing, ipsf_numeric};
+use ndarray::{Array2, s};
+
+/// One synthetic calibration: the scene, the camera, the result.
+struct Case {
+    cells: (usize, usize),
+    view: View,
+    frame: (usize, usize),
+    aberration: Aberration,
+    capture: Capture,
+}
+
+/// Kernel side used throughout (calibration and truth).
+const N: usize = 31;
+
+struct Outcome {
+    truth: Array2<f64>,
+    estimate: Array2<f64>,
+    l1_estimate: f64,
+    ideal: Array2<f64>,
+    l1_ideal: f64,
+}
+
+fn run(case: &Case) -> Outcome {
+    let target = Target::generate(case.cells.0, case.cells.1, 11).unwrap();
+    let (w, h) = case.frame;
+    let margin = N / 2;
+    let scene = common::render_scene(&target, &case.view, w, h, margin, 0.35);
+    let k_true = case.aberration.kernel(N, (0.0, 0.0));
+    let z = common::convolve_valid(&scene, &k_true);
+    let stored = common::expose(&z, &case.capture);
+    // What the calibration sees: the stored file decoded to linear light.
+    let transfer = if case.capture.srgb { Transfer::Srgb } else { Transfer::Linear };
+    let mut img = Image::gray(stored);
+    transfer.decode_image(&mut img);
+    let shot: Plane = img.into_planes().remove(0);
+    let opts = CalibrateOptions {
+        size: N,
+        ..CalibrateOptions::default()
+    };
+    let cal = calibrate(&shot, &target, &opts, &|_| {}).unwrap();
+    let est = cal.kernel;
+    // Translation ambiguity: the truth moved to best match the estimate.
+    let c_est = common::centroid(&est);
+    let c_true = common::centroid(&k_true);
+    let start = (c_est.0 - c_true.0, c_est.1 - c_true.1);
+    let (shift, l1_estimate) = common::align(&est, start, |e| case.aberration.kernel(N, e));
+    let truth = case.aberration.kernel(N, shift);
+    // The ideal model kernel (uniform pupil, no softening), given its own
+    // best translation against the same truth.
+    let ab = case.aberration;
+    let ideal_at = |e: (f64, f64)| {
+        let s_b = 2.0 * ab.radius_px;
+        let t_f = 0.5 * ab.focus_offset;
+        let traj = FnTrajectory {
+            centre: move |_t: f64| e,
+            radius: move |t: f64| s_b * (t - t_f).abs(),
+        };
+        ipsf_numeric(&traj, -0.5, 0.5, &Sizing::fixed(N), &NumericOptions::default())
+            .unwrap()
+            .kernel
+    };
+    let (ishift, l1_ideal) = common::align(&truth, common::centroid(&truth), ideal_at);
+    Outcome {
+        truth,
+        estimate: est,
+        l1_estimate,
+        ideal: ideal_at(ishift),
+        l1_ideal,
+    }
+}
+
+/// PSNR (data range 1) of Wiener deblurring of a photograph blurred by
+/// `truth` (with Poisson-Gaussian noise), using each kernel with its best
+/// noise-to-signal ratio of a grid, on the central crop.
+fn deblur_psnr(o: &Outcome, seed: u64) -> (f64, f64, f64) {
+    use ipsf_restore::{DeblurOptions, Method, Noise, deblur};
+    let (h, w) = (160, 160);
+    let m = N / 2;
+    let sharp = common::leaves(h + 2 * m, w + 2 * m, 400, seed);
+    let blurred = common::convolve_valid(&sharp, &o.truth);
+    let noisy = add_noise(&blurred, 20000.0, 0.002, seed + 1);
+    let reference = sharp.slice(s![m..m + h, m..m + w]).mapv(|v| v as f32);
+    let crop = 20;
+    let psnr = |k: &Array2<f64>, noise: Noise| {
+        let opts = DeblurOptions {
+            method: Method::Wiener,
+            noise,
+            ..DeblurOptions::default()
+        };
+        let (out, _) = deblur(&Image::gray(noisy.clone()), k, &opts, &|_, _| {}).unwrap();
+        let a = Image::gray(reference.slice(s![crop..h - crop, crop..w - crop]).to_owned());
+        let b = Image::gray(out.planes()[0].slice(s![crop..h - crop, crop..w - crop]).to_owned());
+        ipsf_metrics::psnr(&a, &b).unwrap()
+    };
+    // Each kernel with its own best regularisation: the largest PSNR over a
+    // grid of Wiener noise-to-signal ratios.
+    let psnr = |k: &Array2<f64>| {
+        [1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2]
+            .iter()
+            .map(|&x| psnr(k, Noise::Nsr(x)))
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    (psnr(&o.estimate), psnr(&o.truth), psnr(&o.ideal))
+}
+
+fn add_noise(x: &Array2<f64>, full_well: f64, sigma: f64, seed: u64) -> Plane {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal, Poisson};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let normal = Normal::new(0.0, sigma).unwrap();
+    x.mapv(|v| {
+        let e = (v.max(0.0) * full_well).max(1e-9);
+        (Poisson::new(e).unwrap().sample(&mut rng) / full_well + normal.sample(&mut rng)) as f32
+    })
+}
+
+fn check(name: &str, case: &Case) {
+    let o = run(case);
+    let (p_est, p_true, p_ideal) = deblur_psnr(&o, 5);
+    eprintln!(
+        "{name}: L1 estimate {:.4}, ideal {:.4}; PSNR estimate {p_est:.2} dB, true {p_true:.2} dB, ideal {p_ideal:.2} dB",
+        o.l1_estimate, o.l1_ideal
+    );
+    // The setup is meaningful: the ideal model is as far off as a real lens
+    // makes it (the issue's 0.14-0.19).
+    assert!(o.l1_ideal > 0.12, "{name}: ideal kernel already close, {}", o.l1_ideal);
+    assert!(o.l1_estimate < 0.10, "{name}: L1 {}", o.l1_estimate);
+    assert!(o.l1_estimate <= 0.5 * o.l1_ideal, "{name}: L1 {} vs ideal {}", o.l1_estimate, o.l1_ideal);
+    assert!(p_est >= p_true - 0.7, "{name}: {p_est} vs true {p_true}");
+    assert!(p_est >= p_ideal + 0.5, "{name}: {p_est} vs ideal {p_ideal}");
+}
+
+#[test]
+fn srgb_8bit_two_px_per_cell_rotated_with_perspective() {
+    let cells = (150, 112);
+    check(
+        "8-bit",
+        &Case {
+            cells,
+            view: View {
+                px_per_cell: 2.0,
+                rot_deg: 3.0,
+                centre: (181.3, 148.6),
+                persp: (2.5e-4, -1.5e-4),
+                target_centre: (0.5 * (cells.0 as f64 - 1.0), 0.5 * (cells.1 as f64 - 1.0)),
+            },
+            frame: (360, 290),
+            aberration: Aberration {
+                radius_px: 5.0,
+                focus_offset: 0.3,
+                spherical: 0.8,
+                tilt: (0.35, -0.2),
+                soft_sigma_px: 0.5,
+                decentre_px: (0.6, -0.35),
+            },
+            capture: Capture {
+                full_well_e: 6000.0,
+                read_sigma: 0.002,
+                bits: 8,
+                srgb: true,
+                highlight_px: None,
+                seed: 21,
+            },
+        },
+    );
+}
+
+#[test]
+fn srgb_16bit_one_and_a_half_px_per_cell_with_a_saturated_highlight() {
+    let cells = (200, 150);
+    check(
+        "16-bit",
+        &Case {
+            cells,
+            view: View {
+                px_per_cell: 1.5,
+                rot_deg: -4.0,
+                centre: (172.4, 141.2),
+                persp: (-2.0e-4, 2.0e-4),
+                target_centre: (0.5 * (cells.0 as f64 - 1.0), 0.5 * (cells.1 as f64 - 1.0)),
+            },
+            frame: (350, 285),
+            aberration: Aberration {
+                radius_px: 4.0,
+                focus_offset: -0.5,
+                spherical: -0.5,
+                tilt: (-0.3, -0.3),
+                soft_sigma_px: 0.6,
+                decentre_px: (-0.45, 0.5),
+            },
+            capture: Capture {
+                full_well_e: 10000.0,
+                read_sigma: 0.001,
+                bits: 16,
+                srgb: true,
+                highlight_px: Some((190.0, 120.0)),
+                seed: 22,
+            },
+        },
+    );
+}
