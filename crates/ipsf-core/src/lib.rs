@@ -1,4 +1,5 @@
-//! Shared types of ipsf: images, kernels, errors, file I/O and limits.
+//! Shared types of ipsf: images, kernels, errors, file I/O, limits, and the
+//! one 2-D FFT and convolution module ([`fft`]).
 //!
 //! # Conventions
 //!
@@ -14,6 +15,7 @@
 //!   `(cos a, -sin a)` in `(x, y)` array coordinates.
 
 pub mod error;
+pub mod fft;
 pub mod image;
 pub mod io;
 pub mod limits;

@@ -23,6 +23,8 @@
 //! [`Boundary::Circular`] uses no padding: the image is taken to be one period
 //! of a periodic signal (exact for circularly blurred test images).
 
+use ipsf_core::fft::{Real, fast_size, mirror_index};
+
 /// How the image is extended beyond its frame for the FFT.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Boundary {
@@ -65,13 +67,6 @@ pub(crate) struct AxisPad {
     pub off: usize,
     /// For every padded index, its tap (weight 1 inside the image).
     pub taps: Vec<Tap>,
-}
-
-/// Mirror index for any integer position, period `2n` (half-sample symmetric).
-pub(crate) fn mirror(k: i64, n: usize) -> usize {
-    let n = n as i64;
-    let m = k.rem_euclid(2 * n);
-    (if m < n { m } else { 2 * n - 1 - m }) as usize
 }
 
 impl AxisPad {
@@ -124,12 +119,12 @@ impl AxisPad {
                 let before = g - 1 - after;
                 if after <= before {
                     Tap {
-                        idx: mirror(n as i64 + after as i64, n) as u32,
+                        idx: mirror_index(n as i64 + after as i64, n) as u32,
                         w: weight(after),
                     }
                 } else {
                     Tap {
-                        idx: mirror(-1 - before as i64, n) as u32,
+                        idx: mirror_index(-1 - before as i64, n) as u32,
                         w: weight(before),
                     }
                 }
@@ -171,8 +166,8 @@ impl Geometry {
                 let (rp, fp) = pad_widths(kernel_radius);
                 let gap = (2 * (rp + fp)).max(min_gap);
                 Geometry {
-                    y: AxisPad::reflect(h, crate::fft2::fast_size(h + gap), rp, fp),
-                    x: AxisPad::reflect(w, crate::fft2::fast_size(w + gap), rp, fp),
+                    y: AxisPad::reflect(h, fast_size(h + gap), rp, fp),
+                    x: AxisPad::reflect(w, fast_size(w + gap), rp, fp),
                 }
             }
         }
@@ -180,7 +175,7 @@ impl Geometry {
 
     /// Writes padded row `q` of `plane` (row-major `h x w`) into `row`, with
     /// fill constant `c`.
-    pub fn fill_row<T: crate::Real>(&self, plane: &[f32], c: f32, q: usize, row: &mut [T]) {
+    pub fn fill_row<T: Real>(&self, plane: &[f32], c: f32, q: usize, row: &mut [T]) {
         let (w, offx) = (self.x.n, self.x.off);
         let ty = self.y.taps[q];
         let src = &plane[ty.idx as usize * w..(ty.idx as usize + 1) * w];
@@ -217,16 +212,6 @@ pub(crate) fn pad_widths(kernel_radius: usize) -> (usize, usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn mirror_is_half_sample_symmetric() {
-        let n = 5;
-        let got: Vec<usize> = (-7..12).map(|k| mirror(k, n)).collect();
-        assert_eq!(
-            got,
-            vec![3, 4, 4, 3, 2, 1, 0, 0, 1, 2, 3, 4, 4, 3, 2, 1, 0, 0, 1]
-        );
-    }
 
     #[test]
     fn reflect_padding_is_continuous_and_local() {

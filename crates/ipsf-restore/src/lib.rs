@@ -50,68 +50,18 @@
 
 pub mod boundary;
 mod deconv;
-mod fft2;
 pub mod noise;
 pub mod sparse;
 pub mod tile;
 
 pub use boundary::Boundary;
 pub use deconv::{Deconvolver, Nsr};
-pub use fft2::{fast_size, time_fft_pair};
+pub use ipsf_core::fft::{Real, fast_size, time_fft_pair};
 pub use noise::estimate_noise_sigma;
 pub use sparse::{Shrink, SparseParams};
 
 use ipsf_core::{Error, Image, Kernel, Plane, Result};
 use ndarray::s;
-
-/// Floating-point types the FFTs can run in (`f32`, `f64`).
-pub trait Real:
-    realfft::FftNum
-    + rustfft::num_traits::Float
-    + rustfft::num_traits::NumAssign
-    + Send
-    + Sync
-    + 'static
-{
-    /// From `f64` (rounding).
-    fn of64(x: f64) -> Self;
-    /// From `f32`.
-    fn of32(x: f32) -> Self;
-    /// To `f64`.
-    fn to_f64(self) -> f64;
-    /// To `f32` (rounding).
-    fn to_f32(self) -> f32;
-}
-
-impl Real for f32 {
-    fn of64(x: f64) -> Self {
-        x as f32
-    }
-    fn of32(x: f32) -> Self {
-        x
-    }
-    fn to_f64(self) -> f64 {
-        self as f64
-    }
-    fn to_f32(self) -> f32 {
-        self
-    }
-}
-
-impl Real for f64 {
-    fn of64(x: f64) -> Self {
-        x
-    }
-    fn of32(x: f32) -> Self {
-        x as f64
-    }
-    fn to_f64(self) -> f64 {
-        self
-    }
-    fn to_f32(self) -> f32 {
-        self as f32
-    }
-}
 
 /// Checks a kernel for deconvolving `image_shape` images: odd and square,
 /// finite, not larger than the image, non-negative up to rounding (no element
@@ -363,7 +313,7 @@ fn resolve(
 }
 
 fn run_plane(
-    d: &mut Deconvolver,
+    d: &Deconvolver,
     plane: &Plane,
     how: &Resolved,
     fill: f32,
@@ -372,10 +322,7 @@ fn run_plane(
     match how {
         Resolved::Wiener(nsr) => d.wiener_with_fill(plane, *nsr, fill),
         Resolved::Sparse(p) => d.sparse_prior(plane, p, fill, progress),
-        Resolved::Rl(n) => {
-            d.store_transfer();
-            d.richardson_lucy(plane, *n, fill, progress)
-        }
+        Resolved::Rl(n) => d.richardson_lucy(plane, *n, fill, progress),
     }
 }
 
@@ -397,8 +344,8 @@ fn deblur_plane(
     // filter's reach (tiles and the whole image then see the same extension).
     let min_gap = reach + rp + fp;
     if h * w <= opts.max_untiled_pixels {
-        let mut d = Deconvolver::with_min_gap((h, w), kernel, opts.boundary, min_gap)?;
-        return Ok((run_plane(&mut d, plane, how, fill, progress), 1));
+        let d = Deconvolver::with_min_gap((h, w), kernel, opts.boundary, min_gap)?;
+        return Ok((run_plane(&d, plane, how, fill, progress), 1));
     }
     if opts.boundary == Boundary::Circular {
         return Err(Error::invalid(
@@ -422,7 +369,7 @@ fn deblur_plane(
                     Deconvolver::with_min_gap(shape, kernel, opts.boundary, min_gap)?,
                 ));
             }
-            let d = &mut cache.as_mut().expect("just set").1;
+            let d = &cache.as_ref().expect("just set").1;
             let sub = plane
                 .slice(s![ty.start..ty.start + ty.len, tx.start..tx.start + tx.len])
                 .to_owned();

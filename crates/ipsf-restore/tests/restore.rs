@@ -58,8 +58,7 @@ fn richardson_lucy_conserves_flux_and_sharpens() {
     let x = dead_leaves(64, 8);
     let k = ipsf_kernel(3.0);
     let y = convolve_circular(&x, &k);
-    let mut d = Deconvolver::<f64>::new(x.dim(), &k, Boundary::Circular).unwrap();
-    d.store_transfer();
+    let d = Deconvolver::<f64>::new(x.dim(), &k, Boundary::Circular).unwrap();
     let fill = ipsf_restore::mean(&y) as f32;
     let r10 = d.richardson_lucy(&y, 10, fill, &no_progress);
     let r40 = d.richardson_lucy(&y, 40, fill, &no_progress);
