@@ -14,12 +14,15 @@
 //! - Angles are degrees, counter-clockwise on screen: direction
 //!   `(cos a, -sin a)` in `(x, y)` array coordinates.
 
+pub mod demosaic;
 pub mod error;
 pub mod fft;
 pub mod image;
 pub mod io;
 pub mod limits;
+pub mod transfer;
 
 pub use error::{Error, Result};
 pub use image::{Image, Kernel, Plane};
 pub use limits::Limits;
+pub use transfer::Transfer;

@@ -1,7 +1,8 @@
-//! Bounded mutation fuzzing of the `.npy`, PNG and TIFF readers.
+//! Bounded mutation fuzzing of the `.npy`, PNG, TIFF, JPEG and DNG readers.
 //!
 //! Valid files of every supported kind (written by NumPy, Pillow and
-//! tifffile, see `tools/io_golden.py`, and by this crate's writers) are
+//! tifffile, see `tools/io_golden.py`, `tools/jpeg_fixtures.py` and
+//! `tools/dng_fixtures.py`, and by this crate's writers) are
 //! mutated with a fixed-seed ChaCha generator: bit flips, byte overwrites
 //! with boundary values, 16/32-bit words set to extremes (header lengths,
 //! dimensions, offsets), truncation, insertion and splicing. Each mutant is
@@ -35,10 +36,12 @@ const LIMITS: Limits = Limits {
 
 fn seeds(format: ImageFormat) -> Vec<Vec<u8>> {
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
-    let ext: &[&str] = match format {
-        ImageFormat::Npy => &["npy"],
-        ImageFormat::Png => &["png"],
-        ImageFormat::Tiff => &["tif", "tiff"],
+    let (data, ext): (_, &[&str]) = match format {
+        ImageFormat::Npy => (data, &["npy"]),
+        ImageFormat::Png => (data, &["png"]),
+        ImageFormat::Tiff => (data, &["tif", "tiff"]),
+        ImageFormat::Jpeg => (data.join("jpeg"), &["jpg"]),
+        ImageFormat::Dng => (data.join("dng"), &["dng"]),
     };
     let mut out: Vec<Vec<u8>> = std::fs::read_dir(&data)
         .unwrap()
@@ -56,11 +59,12 @@ fn seeds(format: ImageFormat) -> Vec<Vec<u8>> {
         ImageFormat::Npy => &[SampleFormat::F32],
         ImageFormat::Png => &[SampleFormat::U8, SampleFormat::U16],
         ImageFormat::Tiff => &[SampleFormat::U8, SampleFormat::U16, SampleFormat::F32],
+        ImageFormat::Jpeg | ImageFormat::Dng => &[],
     };
     let name = match format {
         ImageFormat::Npy => "s.npy",
         ImageFormat::Png => "s.png",
-        ImageFormat::Tiff => "s.tif",
+        _ => "s.tif",
     };
     for &sf in sfs {
         for c in [1, 3] {
@@ -245,6 +249,21 @@ fn tiff_reader_survives_mutants() {
 }
 
 #[test]
+fn jpeg_reader_survives_mutants() {
+    let (ok, err) = run(ImageFormat::Jpeg, CI_CASES, 4);
+    assert_eq!(ok + err, CI_CASES);
+    assert!(err > 0);
+}
+
+#[cfg(feature = "dng")]
+#[test]
+fn dng_reader_survives_mutants() {
+    let (ok, err) = run(ImageFormat::Dng, CI_CASES, 5);
+    assert_eq!(ok + err, CI_CASES);
+    assert!(err > 0);
+}
+
+#[test]
 #[ignore = "long fuzz run; set IPSF_FUZZ_CASES and use --release"]
 fn long_fuzz_run() {
     let cases: u64 = std::env::var("IPSF_FUZZ_CASES")
@@ -255,6 +274,9 @@ fn long_fuzz_run() {
         (ImageFormat::Npy, 11),
         (ImageFormat::Png, 12),
         (ImageFormat::Tiff, 13),
+        (ImageFormat::Jpeg, 14),
+        #[cfg(feature = "dng")]
+        (ImageFormat::Dng, 15),
     ] {
         let t = std::time::Instant::now();
         let (ok, err) = run(format, cases, seed);

@@ -468,9 +468,9 @@ fn corrupt_png_and_tiff_are_refused() {
 
 #[test]
 fn unknown_extension_and_missing_file() {
-    let e = err_of(read_image("photo.jpg", &lim()));
+    let e = err_of(read_image("photo.gif", &lim()));
     assert!(matches!(e, Error::Invalid { .. }));
-    assert!(e.to_string().contains("'.jpg'"), "{e}");
+    assert!(e.to_string().contains("'.gif'"), "{e}");
     assert!(matches!(
         err_of(ImageFormat::from_path("noext")),
         Error::Invalid { .. }

@@ -1,16 +1,18 @@
-//! File formats: `.npy`, PNG and TIFF, written atomically.
+//! File formats: `.npy`, PNG and TIFF, written atomically; JPEG and DNG read.
 //!
 //! # Reading
 //!
 //! [`read_image`] picks the format from the file extension (`.npy`,
-//! `.png`, `.tif`, `.tiff`, any letter case) and returns an [`Image`] of
-//! `f32` planes:
+//! `.png`, `.tif`, `.tiff`, `.jpg`, `.jpeg`, `.dng`, any letter case) and
+//! returns an [`Image`] of `f32` planes:
 //!
 //! | format | accepted | intensity |
 //! | --- | --- | --- |
 //! | `.npy` | `<f4`/`<f8`, C order, shape `(H, W)`, `(H, W, 1)` or `(H, W, 3)` | as stored (`f64` rounded to `f32`) |
 //! | PNG | 8/16-bit grey, grey+alpha, RGB, RGBA, palette | `v / 255`, `v / 65535` |
 //! | TIFF | 8/16-bit unsigned, 32/64-bit float; grey, RGB, with or without alpha | `v / 255`, `v / 65535`, floats as stored |
+//! | JPEG | 8-bit grey or colour (baseline, progressive; CMYK converted to RGB) | `v / 255` |
+//! | DNG | 2 x 2 Bayer mosaics (cargo feature `dng`), see [`dng`] | linear RGB: black and white levels, white balance as shot, Malvar-He-Cutler demosaic |
 //!
 //! Alpha is dropped. Only the first image of a multi-page TIFF is read.
 //! Images must be finite (no NaN or infinity). Sizes are checked against
@@ -34,6 +36,7 @@
 //! [`Error::TooLarge`]; failed reads and writes are [`Error::Io`].
 
 mod atomic;
+pub mod dng;
 pub mod npy;
 mod raster;
 
@@ -60,6 +63,18 @@ pub enum ImageFormat {
     Png,
     /// TIFF (`.tif`, `.tiff`).
     Tiff,
+    /// JPEG (`.jpg`, `.jpeg`), read only.
+    Jpeg,
+    /// Adobe DNG raw files (`.dng`), read only.
+    Dng,
+}
+
+impl ImageFormat {
+    /// Whether [`write_image`] can write this format (JPEG and DNG are
+    /// inputs only).
+    pub fn is_writable(self) -> bool {
+        matches!(self, ImageFormat::Npy | ImageFormat::Png | ImageFormat::Tiff)
+    }
 }
 
 impl ImageFormat {
@@ -67,7 +82,7 @@ impl ImageFormat {
     ///
     /// # Errors
     /// [`Error::Invalid`] naming the path when the extension is missing or
-    /// not one of `.npy`, `.png`, `.tif`, `.tiff`.
+    /// not one of `.npy`, `.png`, `.tif`, `.tiff`, `.jpg`, `.jpeg`, `.dng`.
     pub fn from_path(path: impl AsRef<Path>) -> Result<ImageFormat> {
         let path = path.as_ref();
         let ext = path
@@ -78,13 +93,17 @@ impl ImageFormat {
             Some("npy") => Ok(ImageFormat::Npy),
             Some("png") => Ok(ImageFormat::Png),
             Some("tif" | "tiff") => Ok(ImageFormat::Tiff),
+            Some("jpg" | "jpeg") => Ok(ImageFormat::Jpeg),
+            Some("dng") => Ok(ImageFormat::Dng),
             Some(e) => Err(Error::invalid(
                 path.display().to_string(),
-                format!("unknown image file extension '.{e}' (use .npy, .png, .tif or .tiff)"),
+                format!(
+                    "unknown image file extension '.{e}' (use .npy, .png, .tif, .tiff, .jpg or .dng)"
+                ),
             )),
             None => Err(Error::invalid(
                 path.display().to_string(),
-                "no file extension; use .npy, .png, .tif or .tiff",
+                "no file extension; use .npy, .png, .tif, .tiff, .jpg or .dng",
             )),
         }
     }
@@ -227,6 +246,12 @@ fn decode_image(
         ImageFormat::Npy => npy_image(&mut r, path, limits)?,
         ImageFormat::Png => raster::decode_png(r, path, limits)?,
         ImageFormat::Tiff => raster::decode_tiff(r, path, limits)?,
+        ImageFormat::Jpeg => raster::decode_jpeg(r, path, limits)?,
+        ImageFormat::Dng => {
+            let mut bytes = Vec::new();
+            r.read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
+            dng::decode_dng(&bytes, path, limits)?
+        }
     };
     check_finite_image(&img, path)?;
     Ok(img)
@@ -407,9 +432,15 @@ pub fn write_image(
     let (h, w) = image.dim();
     let channels = image.channels();
     let values = (h * w * channels) as u64;
+    if !format.is_writable() {
+        return Err(Error::invalid(
+            path.display().to_string(),
+            format!("{format:?} files are read, not written; write .png, .tif or .npy"),
+        ));
+    }
     let sample_format = options.sample_format.unwrap_or(match format {
         ImageFormat::Npy => SampleFormat::F32,
-        ImageFormat::Png | ImageFormat::Tiff => SampleFormat::U16,
+        _ => SampleFormat::U16,
     });
     let invalid = |msg: String| Error::invalid(path.display().to_string(), msg);
     let mut report = WriteReport {
@@ -507,7 +538,9 @@ pub fn write_image(
                 }
             }
         }
-        (ImageFormat::Npy, _) => unreachable!("handled above"),
+        (ImageFormat::Npy | ImageFormat::Jpeg | ImageFormat::Dng, _) => {
+            unreachable!("handled above")
+        }
     }
     Ok(report)
 }

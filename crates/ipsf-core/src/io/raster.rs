@@ -1,6 +1,6 @@
-//! PNG and TIFF decoding and encoding.
+//! PNG, JPEG and TIFF decoding; PNG and TIFF encoding.
 //!
-//! PNG goes through the `image` crate, TIFF through the `tiff` crate
+//! PNG and JPEG go through the `image` crate, TIFF through the `tiff` crate
 //! directly (it exposes the sample format, so 32-bit float TIFF is read and
 //! written exactly). Integer samples are scaled to `[0, 1]` by dividing by
 //! 255 or 65535; float samples are kept as they are. Alpha channels are
@@ -90,6 +90,35 @@ pub(crate) fn decode_png(r: impl BufRead + Seek, path: &Path, limits: &Limits) -
             return Err(Error::format(
                 path,
                 format!("unsupported PNG colour type {:?}", other.color()),
+            ));
+        }
+    };
+    Ok(Image::from_planes(planes))
+}
+
+/// Decodes a baseline or progressive JPEG stream (8-bit grey or colour;
+/// CMYK and YCCK are converted to RGB by the decoder). `path` only names
+/// the source in errors. The header's size is checked against `limits`
+/// before the pixels are decoded.
+pub(crate) fn decode_jpeg(r: impl BufRead + Seek, path: &Path, limits: &Limits) -> Result<Image> {
+    // The decoder's messages may span lines; an error is one line.
+    let line = |e: image::ImageError| e.to_string().replace('\n', " ");
+    let dec = image::codecs::jpeg::JpegDecoder::new(r)
+        .map_err(|e| Error::format(path, format!("not a readable JPEG file: {}", line(e))))?;
+    let (w, h) = dec.dimensions();
+    check_pixels(path, u64::from(w), u64::from(h), limits)?;
+    let img = DynamicImage::from_decoder(dec)
+        .map_err(|e| Error::format(path, format!("corrupt JPEG data: {}", line(e))))?;
+    let (w, h) = (w as usize, h as usize);
+    let planes = match img {
+        DynamicImage::ImageLuma8(b) => deinterleave(b.as_raw(), w, h, 1, 1, scale8),
+        DynamicImage::ImageLumaA8(b) => deinterleave(b.as_raw(), w, h, 2, 1, scale8),
+        DynamicImage::ImageRgb8(b) => deinterleave(b.as_raw(), w, h, 3, 3, scale8),
+        DynamicImage::ImageRgba8(b) => deinterleave(b.as_raw(), w, h, 4, 3, scale8),
+        other => {
+            return Err(Error::format(
+                path,
+                format!("unsupported JPEG colour type {:?}", other.color()),
             ));
         }
     };
