@@ -6,11 +6,14 @@
 //! a partial file. If writing fails, the temporary file is removed and an
 //! existing destination is left untouched. If the process is killed part
 //! way, what remains is a hidden `.<name>.<random>.tmp` file beside the
-//! destination, never a truncated destination.
+//! destination, never a truncated destination; a program that catches the
+//! interrupt (the `ipsf` binary does, for SIGINT, SIGTERM and SIGHUP) calls
+//! [`remove_pending_temporaries`] before it exits, so none remains then.
 
 use std::fs::File;
 use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use tempfile::NamedTempFile;
 
@@ -41,6 +44,40 @@ impl Seek for AtomicWriter {
     fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
         self.inner.seek(pos)
     }
+}
+
+/// The temporary files of the atomic writes now in progress, in any thread.
+static PENDING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Registers a temporary file in [`PENDING`] for as long as it lives.
+struct Pending(PathBuf);
+
+impl Pending {
+    fn new(path: &Path) -> Self {
+        let mut list = PENDING.lock().unwrap_or_else(|e| e.into_inner());
+        list.push(path.to_path_buf());
+        Pending(path.to_path_buf())
+    }
+}
+
+impl Drop for Pending {
+    fn drop(&mut self) {
+        let mut list = PENDING.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(i) = list.iter().position(|p| *p == self.0) {
+            list.swap_remove(i);
+        }
+    }
+}
+
+/// Deletes the temporary files of every atomic write still in progress and
+/// returns how many it deleted. For an interrupt handler that is about to end
+/// the process: the writes in progress then fail (their rename finds no
+/// file) and no destination is touched.
+pub fn remove_pending_temporaries() -> usize {
+    let list = PENDING.lock().unwrap_or_else(|e| e.into_inner());
+    list.iter()
+        .filter(|p| std::fs::remove_file(p).is_ok())
+        .count()
 }
 
 /// Writes the file `path` atomically with the bytes that `write` produces.
@@ -105,6 +142,9 @@ where
         )
     })?;
 
+    // Dropped after the rename (or the failure), so the interrupt handler
+    // never misses a temporary file that exists.
+    let _pending = Pending::new(tmp.path());
     let mut writer = AtomicWriter {
         inner: BufWriter::new(tmp),
     };
