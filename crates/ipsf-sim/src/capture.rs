@@ -487,6 +487,10 @@ pub(crate) fn mu_map(scene: &Scene, camera: &Camera, preps: &[Prepared]) -> Arra
     let dt = t_exp / STEPS as f64;
     let mut out = Array2::<f64>::zeros((scene.height_px, scene.width_px));
     let surfaces: Vec<&Prepared> = preps.iter().filter(|p| !p.is_point()).collect();
+    let tracks: Vec<Option<AffineTrack>> = surfaces
+        .iter()
+        .map(|p| AffineTrack::new(camera, p, &grid, STEPS))
+        .collect();
     out.axis_iter_mut(ndarray::Axis(0))
         .into_par_iter()
         .enumerate()
@@ -495,20 +499,23 @@ pub(crate) fn mu_map(scene: &Scene, camera: &Camera, preps: &[Prepared]) -> Arra
             for (j, v) in row.iter_mut().enumerate() {
                 let x = grid.x0 + j as f64;
                 let mut chosen = None;
-                for prep in &surfaces {
+                for (k, prep) in surfaces.iter().enumerate() {
                     let p = prep.inverse(camera, [x, y], 0.0, prep.object.depth.at(x, y));
                     let a = prep.coverage(p, 1.0);
                     if a > 0.0 {
-                        chosen = Some((*prep, p));
+                        chosen = Some((k, p));
                         if a >= 0.5 {
                             break;
                         }
                     }
                 }
-                let Some((prep, p)) = chosen else {
+                let Some((k, p)) = chosen else {
                     continue;
                 };
-                *v = point_mu(camera, prep, p, STEPS, dt);
+                *v = match &tracks[k] {
+                    Some(track) => track.mu(camera, surfaces[k], p, dt),
+                    None => point_mu(camera, surfaces[k], p, STEPS, dt),
+                };
             }
         });
     // Point lights: their own pixel at t = 0.
@@ -527,6 +534,115 @@ pub(crate) fn mu_map(scene: &Scene, camera: &Camera, preps: &[Prepared]) -> Arra
         }
     }
     out
+}
+
+/// An object's image positions at the `steps + 1` instants of the mu map
+/// as affine maps of the material point (`pos = M p + m`, without the Levin
+/// camera's own motion), and its signed radius at those instants as a
+/// function of depth, when its motion and the lens make the positions
+/// affine (checked on two extra points): then [`AffineTrack::mu`] gives
+/// [`point_mu`]'s value without imaging each pixel 33 times.
+struct AffineTrack {
+    maps: Vec<crate::model::Affine>,
+    /// `rho[s][n]`: signed radius at instant `s`, depth node `n`.
+    rho: Vec<Vec<f64>>,
+    z_lo: f64,
+    inv_dz: f64,
+}
+
+impl AffineTrack {
+    const NODES: usize = 513;
+
+    fn new(camera: &Camera, prep: &Prepared, grid: &Grid, steps: usize) -> Option<Self> {
+        let t_exp = camera.exposure_s();
+        let o = prep.object;
+        if !(o.depth.is_uniform() || matches!(camera.lens(), ipsf_optics::Lens::Telecentric(_))) {
+            return None;
+        }
+        let b = 4.0 * (grid.rows.max(grid.cols) as f64);
+        let (z_lo, z_hi) = crate::geometry::depth_range(&o.depth, -b, b, -b, b);
+        let n = if z_hi > z_lo { Self::NODES } else { 1 };
+        let dz = if n > 1 { (z_hi - z_lo) / (n - 1) as f64 } else { 1.0 };
+        let mut maps = Vec::with_capacity(steps + 1);
+        let mut rho = Vec::with_capacity(steps + 1);
+        for s in 0..=steps {
+            let t = -t_exp / 2.0 + s as f64 * t_exp / steps as f64;
+            let lv = camera.levin_shift_px(t);
+            let pos = |p: [f64; 2]| {
+                let q = prep.forward(camera, p, t).pos;
+                [q[0] - lv, q[1]]
+            };
+            let (o0, ox, oy) = (pos([0.0, 0.0]), pos([1.0, 0.0]), pos([0.0, 1.0]));
+            let map = crate::model::Affine {
+                a: [[ox[0] - o0[0], oy[0] - o0[0]], [ox[1] - o0[1], oy[1] - o0[1]]],
+                b: o0,
+            };
+            for q in [[123.25, -56.5], [-317.0, 211.75]] {
+                let (f, g) = (pos(q), map.apply(q));
+                if (f[0] - g[0]).abs() + (f[1] - g[1]).abs() > 1e-7 * (1.0 + q[0].abs() + q[1].abs()) {
+                    return None;
+                }
+            }
+            maps.push(map);
+            let axial = o.motion.axial_mm_per_s;
+            rho.push(
+                (0..n)
+                    .map(|j| {
+                        let z = z_lo + dz * j as f64 + axial * t;
+                        let ip = camera.image_point(0.0, 0.0, z, t);
+                        crate::geometry::signed_radius(camera, z, t, ip.radius_px)
+                    })
+                    .collect(),
+            );
+        }
+        Some(AffineTrack {
+            maps,
+            rho,
+            z_lo,
+            inv_dz: 1.0 / dz,
+        })
+    }
+
+    /// As [`point_mu`] for material point `p`.
+    fn mu(&self, camera: &Camera, prep: &Prepared, p: [f64; 2], dt: f64) -> f64 {
+        let n = self.rho[0].len();
+        let (j, f) = if n == 1 {
+            (0, 0.0)
+        } else {
+            let u = ((prep.object.depth.at(p[0], p[1]) - self.z_lo) * self.inv_dz)
+                .clamp(0.0, (n - 1) as f64);
+            let j = (u as usize).min(n - 2);
+            (j, u - j as f64)
+        };
+        let rho = |s: usize| {
+            let r = &self.rho[s];
+            if n == 1 { r[0] } else { r[j] + f * (r[j + 1] - r[j]) }
+        };
+        let mut best: f64 = 0.0;
+        let mut prev = self.maps[0].apply(p);
+        let mut prev_rho = rho(0);
+        for s in 1..self.maps.len() {
+            let cur = self.maps[s].apply(p);
+            let cur_rho = rho(s);
+            let speed = ((cur[0] - prev[0]).powi(2) + (cur[1] - prev[1]).powi(2)).sqrt() / dt;
+            let tolerated = match *camera.capture() {
+                CaptureMode::FocusSweep { .. } => (cur_rho - prev_rho).abs() / dt,
+                CaptureMode::Levin { max_speed_px_per_s } => max_speed_px_per_s,
+                CaptureMode::Static => 0.0,
+            };
+            let mu = if speed == 0.0 {
+                0.0
+            } else if tolerated > 0.0 {
+                speed / tolerated
+            } else {
+                f64::INFINITY
+            };
+            best = best.max(mu);
+            prev = cur;
+            prev_rho = cur_rho;
+        }
+        best
+    }
 }
 
 fn point_mu(camera: &Camera, prep: &Prepared, p: [f64; 2], steps: usize, dt: f64) -> f64 {
@@ -558,4 +674,58 @@ fn point_mu(camera: &Camera, prep: &Prepared, p: [f64; 2], steps: usize, dt: f64
         prev_t = t;
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Depth, Motion, Object, TextureSource};
+
+    fn camera() -> Camera {
+        // The paper's telecentric lens, focus sweep (R = 6 px).
+        Camera::from_toml_str(
+            "[lens]\nkind = \"telecentric\"\nf1_mm = 60.0\nf2_mm = 60.0\naperture_mm = 10.0\n\
+             [sensor]\npixel_pitch_mm = 0.02\nwidth_px = 40\nheight_px = 40\n\
+             [capture]\nexposure_s = 1.0\nmode = \"focus-sweep\"\nsweep = \"camera\"\n\
+             sweep_distance_mm = 0.576\nfocus_mm = 60.0\n",
+            "test camera",
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn affine_track_mu_equals_point_mu() {
+        // Second method: point_mu images the point at every instant.
+        let cam = camera();
+        let o = Object {
+            name: "o".into(),
+            region: Region::Frame,
+            texture: TextureSource::Constant(0.5),
+            depth: Depth::Plane {
+                center_mm: 60.05,
+                gradient_mm_per_px: [0.002, -0.001],
+            },
+            motion: Motion {
+                translation_px_per_s: [3.0, -1.0],
+                rotation_deg_per_s: 25.0,
+                rotation_center_px: [4.0, 2.0],
+                zoom_rate_per_s: 0.1,
+                axial_mm_per_s: 0.05,
+                ..Motion::default()
+            },
+        };
+        let prep = Prepared {
+            object: &o,
+            texture: crate::texture::Texture::constant(0.5),
+            lattice: crate::texture::Domain::centred(1, 1),
+        };
+        let grid = Grid::new(40, 40, 8);
+        let dt = cam.exposure_s() / 32.0;
+        let track = AffineTrack::new(&cam, &prep, &grid, 32).expect("affine for a telecentric lens");
+        for p in [[0.0, 0.0], [17.5, -9.25], [-30.0, 22.0]] {
+            let (a, b) = (track.mu(&cam, &prep, p, dt), point_mu(&cam, &prep, p, 32, dt));
+            assert!((a - b).abs() < 1e-6 * b.max(1e-3), "{p:?}: {a} vs {b}");
+            assert!(b > 0.0);
+        }
+    }
 }

@@ -42,15 +42,12 @@
 //! lights are not slabbed: their exact pill boxes are added at their exact
 //! sub-pixel positions (32 sub-samples per time sample).
 
-use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use ipsf_core::fft::{Crop, Fft2, fast_size, transfer_function};
 use ipsf_optics::{Camera, Lens};
 use ndarray::{Array2, s};
 use rayon::prelude::*;
-use realfft::RealFftPlanner;
-use rustfft::FftPlanner;
-use rustfft::num_complex::Complex;
 
 use crate::geometry::{Grid, Prepared, coverage, depth_range, signed_radius, transmittance};
 use crate::model::{Affine, Region};
@@ -72,7 +69,7 @@ pub(crate) struct RenderTimes {
 /// at uniform depth).
 struct DepthTable {
     z_lo: f64,
-    dz: f64,
+    inv_dz: f64,
     rho: Vec<f64>,
     scale: Vec<f64>,
     mm_per_px: Vec<f64>,
@@ -102,7 +99,7 @@ impl DepthTable {
         }
         DepthTable {
             z_lo,
-            dz,
+            inv_dz: 1.0 / dz,
             rho,
             scale,
             mm_per_px: mm,
@@ -116,7 +113,7 @@ impl DepthTable {
         if n == 1 {
             return (0, 0.0);
         }
-        let u = ((z0 - self.z_lo) / self.dz).clamp(0.0, (n - 1) as f64);
+        let u = ((z0 - self.z_lo) * self.inv_dz).clamp(0.0, (n - 1) as f64);
         let j = (u as usize).min(n - 2);
         (j, u - j as f64)
     }
@@ -180,7 +177,7 @@ impl Lattice {
     #[inline]
     fn cubic(&self, p: [f64; 2]) -> f32 {
         let (u, v) = (p[0] - self.x0, p[1] - self.y0);
-        let (j0, i0) = (u.floor(), v.floor());
+        let (j0, i0) = (floor_fast(u), floor_fast(v));
         let wx = keys((u - j0) as f32);
         let wy = keys((v - i0) as f32);
         let (i0, j0) = (i0 as i64, j0 as i64);
@@ -208,7 +205,7 @@ impl Lattice {
     #[inline]
     fn two(&self, p: [f64; 2], r_px: f64) -> f32 {
         let (u, v) = (p[0] - self.x0, p[1] - self.y0);
-        let (j0, i0) = (u.floor(), v.floor());
+        let (j0, i0) = (floor_fast(u), floor_fast(v));
         let fx = radius_weight(u - j0, r_px) as f32;
         let fy = radius_weight(v - i0, r_px) as f32;
         let (i0, j0) = (i0 as i64, j0 as i64);
@@ -227,6 +224,21 @@ impl Lattice {
         let bottom = c + fx * (d - c);
         top + fy * (bottom - top)
     }
+}
+
+/// `floor(x)` for `|x| < 2^62`, without a library call (the baseline x86-64
+/// target has no rounding instruction).
+#[inline(always)]
+fn floor_fast(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x { t - 1.0 } else { t }
+}
+
+/// `ceil(x)` for `0 <= x < 2^63`.
+#[inline(always)]
+fn ceil_pos(x: f64) -> usize {
+    let t = x as usize;
+    if (t as f64) < x { t + 1 } else { t }
 }
 
 /// Catmull-Rom (Keys 1981, `a = -1/2`) weights of the elements at offsets
@@ -484,7 +496,7 @@ impl Instant {
                 DepthTable::lerp(&hi.rho, (0, 0.0)),
             );
             let mut w = Vec::new();
-            hat_weights(ra, rb, dr, nodes, |n, v| w.push((n, v as f32)));
+            hat_weights(ra, rb, 1.0 / dr, nodes, |n, v| w.push((n, v as f32)));
             (r_mid, w)
         });
         Instant {
@@ -530,61 +542,64 @@ impl Instant {
     }
 }
 
-/// Calls `add(n, w)` for the radius nodes `n dr` (`n < nodes`) with the
-/// average over a time interval of their hat `max(0, 1 - | |rho| / dr - n |)`
-/// when the signed radius goes linearly from `rho_a` to `rho_b` (split where
-/// it crosses 0): the weights sum to 1; point evaluation when `rho` is
-/// constant. Radii beyond the last node go to it.
-#[inline]
-fn hat_weights(rho_a: f64, rho_b: f64, dr: f64, nodes: usize, mut add: impl FnMut(usize, f64)) {
-    let mut pieces = [(0.0, 0.0, 0.0); 2];
-    let np = if rho_a * rho_b < 0.0 {
+/// Calls `add(n, w)` for the radius nodes `n dr` (`n < nodes`, `inv_dr =
+/// 1 / dr`) with the average over a time interval of their hat
+/// `max(0, 1 - | |rho| / dr - n |)` when the signed radius goes linearly
+/// from `rho_a` to `rho_b` (split where it crosses 0): the weights sum to 1;
+/// point evaluation when `rho` is constant.
+#[inline(always)]
+fn hat_weights(rho_a: f64, rho_b: f64, inv_dr: f64, nodes: usize, mut add: impl FnMut(usize, f64)) {
+    if rho_a * rho_b < 0.0 {
         let f = rho_a.abs() / (rho_a.abs() + rho_b.abs());
-        pieces[0] = (rho_a.abs(), 0.0, f);
-        pieces[1] = (0.0, rho_b.abs(), 1.0 - f);
-        2
+        hat_piece(0.0, rho_a.abs() * inv_dr, f, nodes, &mut add);
+        hat_piece(0.0, rho_b.abs() * inv_dr, 1.0 - f, nodes, &mut add);
     } else {
-        pieces[0] = (rho_a.abs(), rho_b.abs(), 1.0);
-        1
-    };
+        let (a, b) = (rho_a.abs() * inv_dr, rho_b.abs() * inv_dr);
+        let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
+        hat_piece(lo, hi, 1.0, nodes, &mut add);
+    }
+}
+
+/// One monotone piece of [`hat_weights`]: `|rho| / dr` from `lo` to `hi`
+/// (`0 <= lo <= hi`), weight `frac` in all. Node `n` receives
+/// `frac (H(hi - n) - H(lo - n)) / (hi - lo)`, `H` the antiderivative of the
+/// unit hat; an interval shorter than 3 node spacings is handled by four
+/// fixed, branch-free terms (the extra ones are 0).
+#[inline(always)]
+fn hat_piece(lo: f64, hi: f64, frac: f64, nodes: usize, add: &mut impl FnMut(usize, f64)) {
     let max_node = nodes - 1;
-    for &(a, b, frac) in &pieces[..np] {
-        let (lo, hi) = if a <= b {
-            (a / dr, b / dr)
-        } else {
-            (b / dr, a / dr)
-        };
-        if hi - lo < 1e-9 {
-            let n0 = (lo.floor() as usize).min(max_node - 1);
-            let f = (lo - n0 as f64).min(1.0);
-            add(n0, (1.0 - f) * frac);
-            add(n0 + 1, f * frac);
-            continue;
+    if hi - lo < 1e-9 {
+        let n0 = (lo as usize).min(max_node - 1);
+        let f = (lo - n0 as f64).min(1.0);
+        add(n0, (1.0 - f) * frac);
+        add(n0 + 1, f * frac);
+        return;
+    }
+    let first = (lo as usize).min(max_node);
+    let last = ceil_pos(hi).min(max_node);
+    let inv = frac / (hi - lo);
+    if last < first + 4 && first + 3 <= max_node {
+        for k in 0..4 {
+            let n = (first + k) as f64;
+            add(first + k, (hat_integral(hi - n) - hat_integral(lo - n)) * inv);
         }
-        let first = (lo.floor() as usize).min(max_node);
-        let last = (hi.ceil() as usize).min(max_node);
-        let inv = 1.0 / (hi - lo);
-        for n in first..=last {
-            let w = (hat_integral(hi - n as f64) - hat_integral(lo - n as f64)) * inv;
-            if w != 0.0 {
-                add(n, w * frac);
-            }
+        return;
+    }
+    for n in first..=last {
+        let w = (hat_integral(hi - n as f64) - hat_integral(lo - n as f64)) * inv;
+        if w != 0.0 {
+            add(n, w);
         }
     }
 }
 
-/// Antiderivative of the unit hat `max(0, 1 - |u|)`.
-#[inline]
+/// Antiderivative of the unit hat `max(0, 1 - |u|)`: with `v = clamp(u, -1,
+/// 1)`, `H = 1/2 + v - v |v| / 2` (`0.5 (v + 1)^2` for `v <= 0`,
+/// `1 - 0.5 (1 - v)^2` above), without branches.
+#[inline(always)]
 fn hat_integral(u: f64) -> f64 {
-    if u <= -1.0 {
-        0.0
-    } else if u <= 0.0 {
-        0.5 * (u + 1.0) * (u + 1.0)
-    } else if u <= 1.0 {
-        1.0 - 0.5 * (1.0 - u) * (1.0 - u)
-    } else {
-        1.0
-    }
+    let v = u.clamp(-1.0, 1.0);
+    0.5 + v - 0.5 * v * v.abs()
 }
 
 /// Renders the noise-free, frame-sized capture with the fast renderer
@@ -726,6 +741,7 @@ fn gather_row(
     let prep = s.prep;
     let o = prep.object;
     let m = &it.map;
+    let inv_dr = 1.0 / dr;
     // p(j) = p0 + j a along the row (affine surfaces).
     let p0 = m.apply([grid.x0, y]);
     let a = [m.a[0][0], m.a[1][0]];
@@ -763,6 +779,8 @@ fn gather_row(
         }
         return;
     }
+    // Smallest and largest node deposited into.
+    let mut touched = (usize::MAX, 0);
     for j in j0..j1 {
         let tr = trans[j];
         if tr <= 0.0 {
@@ -788,16 +806,20 @@ fn gather_row(
         trans[j] = tr * (1.0 - alpha.clamp(0.0, 1.0));
         if l != 0.0 {
             let (ra, rb) = (DepthTable::lerp(&it.lo.rho, at), DepthTable::lerp(&it.hi.rho, at));
-            hat_weights(ra, rb, dr, nodes, |n, w| {
+            hat_weights(ra, rb, inv_dr, nodes, |n, w| {
                 row[n * cols + j] += (w * l) as f32;
-                used[n] = true;
+                touched = (touched.0.min(n), touched.1.max(n));
             });
         }
     }
+    for u in used.iter_mut().take(touched.1 + 1).skip(touched.0) {
+        *u = true;
+    }
 }
 
-/// Convolves each used slab with its node's kernel by FFT, sums the spectra,
-/// inverts once, and crops the frame.
+/// Convolves each used slab with its node's kernel by FFT
+/// ([`ipsf_core::fft`]: slab spectrum times the kernel's transfer function,
+/// summed over nodes), inverts once and crops the frame.
 #[allow(clippy::too_many_arguments)]
 fn convolve_slabs(
     slabs: &[f32],
@@ -810,159 +832,42 @@ fn convolve_slabs(
     grid: &Grid,
     scene: &crate::model::Scene,
 ) -> Array2<f64> {
-    let (fr, fc) = (fft_size(rows), fft_size(cols));
-    let fft = Fft2::new(fr, fc);
-    let mut total: Option<Vec<Complex<f32>>> = None;
-    let mut buf = vec![0.0f32; fr * fc];
+    let (fr, fc) = (fast_size(rows), fast_size(cols));
+    let fft = Fft2::<f32>::new(fr, fc);
+    let mut total = fft.spectrum();
+    let mut slab = fft.spectrum();
     let top = (plan.max_radius_px / dr).round() as usize;
+    let mut any = false;
     for node in 0..nodes {
         if !used[node] {
             continue;
         }
-        buf.iter_mut().for_each(|v| *v = 0.0);
-        for i in 0..rows {
-            let src = &slabs[(i * nodes + node) * cols..(i * nodes + node + 1) * cols];
-            buf[i * fc..i * fc + cols].copy_from_slice(src);
-        }
-        let a = fft.forward(&buf);
+        any = true;
+        // Row i of the padded slab: the working row, then zeros.
+        fft.forward(
+            |i, row| {
+                row.iter_mut().for_each(|v| *v = 0.0);
+                if i < rows {
+                    let at = (i * nodes + node) * cols;
+                    row[..cols].copy_from_slice(&slabs[at..at + cols]);
+                }
+            },
+            &mut slab,
+        );
         let ker = node_kernel(node as f64 * dr, dr, plan.swept, node == top);
-        let h = ker.nrows() / 2;
-        let mut kb = vec![0.0f32; fr * fc];
-        for ((a_, b_), &v) in ker.indexed_iter() {
-            // Centre at (0, 0), wrapped.
-            let yy = (a_ as isize - h as isize).rem_euclid(fr as isize) as usize;
-            let xx = (b_ as isize - h as isize).rem_euclid(fc as isize) as usize;
-            kb[yy * fc + xx] += v as f32;
-        }
-        let kspec = fft.forward(&kb);
-        match &mut total {
-            None => {
-                total = Some(a.iter().zip(&kspec).map(|(x, y)| x * y).collect());
-            }
-            Some(tot) => {
-                tot.par_iter_mut()
-                    .zip(a.par_iter().zip(kspec.par_iter()))
-                    .for_each(|(t, (x, y))| *t += x * y);
-            }
-        }
+        total.add_product(&slab, &transfer_function(&fft, ker.view()));
     }
-    let mut out = Array2::<f64>::zeros((scene.height_px, scene.width_px));
-    if let Some(tot) = total {
-        let img = fft.inverse(tot);
-        let norm = 1.0 / (fr * fc) as f64;
-        for i in 0..scene.height_px {
-            for j in 0..scene.width_px {
-                out[[i, j]] = img[(i + grid.margin) * fc + j + grid.margin] as f64 * norm;
-            }
-        }
+    let (h, w) = (scene.height_px, scene.width_px);
+    let mut out = vec![0.0f64; h * w];
+    if any {
+        let crop = Crop {
+            row0: grid.margin,
+            col0: grid.margin,
+            width: w,
+        };
+        fft.inverse_crop(&mut total, crop, &mut out, |v| v as f64);
     }
-    out
-}
-
-/// A 2-D real FFT of a fixed size: rows by `realfft`, columns by `rustfft`.
-/// Spectra are stored transposed, `[kx][ky]`, with `cols / 2 + 1` rows of
-/// `rows` values. Unnormalised: inverse(forward(x)) = rows cols x.
-struct Fft2 {
-    rows: usize,
-    cols: usize,
-    r2c: Arc<dyn realfft::RealToComplex<f32>>,
-    c2r: Arc<dyn realfft::ComplexToReal<f32>>,
-    col_fwd: Arc<dyn rustfft::Fft<f32>>,
-    col_inv: Arc<dyn rustfft::Fft<f32>>,
-}
-
-impl Fft2 {
-    fn new(rows: usize, cols: usize) -> Self {
-        let mut rp = RealFftPlanner::<f32>::new();
-        let mut cp = FftPlanner::<f32>::new();
-        Fft2 {
-            rows,
-            cols,
-            r2c: rp.plan_fft_forward(cols),
-            c2r: rp.plan_fft_inverse(cols),
-            col_fwd: cp.plan_fft_forward(rows),
-            col_inv: cp.plan_fft_inverse(rows),
-        }
-    }
-
-    fn half(&self) -> usize {
-        self.cols / 2 + 1
-    }
-
-    /// Forward transform of a `rows x cols` row-major array.
-    fn forward(&self, input: &[f32]) -> Vec<Complex<f32>> {
-        let (rows, cols, half) = (self.rows, self.cols, self.half());
-        let mut rowspec = vec![Complex::new(0.0f32, 0.0); rows * half];
-        rowspec
-            .par_chunks_mut(half)
-            .zip(input.par_chunks(cols))
-            .for_each_init(
-                || (self.r2c.make_input_vec(), self.r2c.make_scratch_vec()),
-                |(buf, scratch), (out, inp)| {
-                    buf.copy_from_slice(inp);
-                    self.r2c
-                        .process_with_scratch(buf, out, scratch)
-                        .expect("sizes match the plan");
-                },
-            );
-        // Transpose to [kx][y], then FFT each column.
-        let mut spec = vec![Complex::new(0.0f32, 0.0); half * rows];
-        spec.par_chunks_mut(rows).enumerate().for_each_init(
-            || vec![Complex::new(0.0f32, 0.0); self.col_fwd.get_inplace_scratch_len()],
-            |scratch, (kx, col)| {
-                for (y, c) in col.iter_mut().enumerate() {
-                    *c = rowspec[y * half + kx];
-                }
-                self.col_fwd.process_with_scratch(col, scratch);
-            },
-        );
-        spec
-    }
-
-    /// Inverse transform (unnormalised) of a transposed spectrum.
-    fn inverse(&self, mut spec: Vec<Complex<f32>>) -> Vec<f32> {
-        let (rows, cols, half) = (self.rows, self.cols, self.half());
-        spec.par_chunks_mut(rows).for_each_init(
-            || vec![Complex::new(0.0f32, 0.0); self.col_inv.get_inplace_scratch_len()],
-            |scratch, col| self.col_inv.process_with_scratch(col, scratch),
-        );
-        let mut out = vec![0.0f32; rows * cols];
-        out.par_chunks_mut(cols).enumerate().for_each_init(
-            || (self.c2r.make_input_vec(), self.c2r.make_scratch_vec()),
-            |(buf, scratch), (y, row)| {
-                for (kx, b) in buf.iter_mut().enumerate() {
-                    *b = spec[kx * rows + y];
-                }
-                // The DC and Nyquist bins of a real signal are real; drop
-                // rounding residue so realfft accepts them.
-                buf[0].im = 0.0;
-                if cols % 2 == 0 {
-                    buf[half - 1].im = 0.0;
-                }
-                self.c2r
-                    .process_with_scratch(buf, row, scratch)
-                    .expect("sizes match the plan");
-            },
-        );
-        out
-    }
-}
-
-/// Smallest `n' >= n` of the form `2^a 3^b 5^c` (fast FFT sizes).
-fn fft_size(n: usize) -> usize {
-    let mut m = n.max(1);
-    loop {
-        let mut k = m;
-        for p in [2, 3, 5] {
-            while k % p == 0 {
-                k /= p;
-            }
-        }
-        if k == 1 {
-            return m;
-        }
-        m += 1;
-    }
+    Array2::from_shape_vec((h, w), out).expect("frame-sized output")
 }
 
 /// The pill box of radius `r` (or, `swept`, the hat-averaged pill box of the

@@ -11,6 +11,7 @@
 //! Every built-in target is anti-aliased (its pixels hold the area average of
 //! the ideal pattern over the pixel) and lies in `[0, 1]`.
 
+use ipsf_core::fft::mirror_index;
 use ndarray::Array2;
 
 /// A rectangle of material coordinates on which a texture is generated:
@@ -98,7 +99,7 @@ impl Texture {
     fn texel(&self, i: i64, j: i64) -> f32 {
         let (h, w) = self.data.dim();
         // SAFETY of indexing: `mirror` returns an index in 0..n.
-        self.data[[mirror(i, h), mirror(j, w)]]
+        self.data[[mirror_index(i, h), mirror_index(j, w)]]
     }
 
     /// The bilinear interpolant at material `(x, y)`.
@@ -286,14 +287,6 @@ pub fn radius_weight(f: f64, r_px: f64) -> f64 {
     }
 }
 
-/// Half-sample symmetric reflection of index `i` into `0..n`.
-#[inline]
-fn mirror(i: i64, n: usize) -> usize {
-    let n = n as i64;
-    let period = 2 * n;
-    let m = i.rem_euclid(period);
-    (if m >= n { period - 1 - m } else { m }) as usize
-}
 
 /// Adds `weight` times the area of the rectangle `[x0, x1] x [y0, y1]`
 /// (material px) inside each pixel of `cov` (laid on `domain`).
@@ -565,9 +558,12 @@ mod tests {
     use super::*;
 
     #[test]
-    fn mirror_reflects_half_sample() {
-        let got: Vec<usize> = (-4..8).map(|i| mirror(i, 3)).collect();
-        assert_eq!(got, vec![2, 2, 1, 0, 0, 1, 2, 2, 1, 0, 0, 1]);
+    fn texture_is_mirror_extended_half_sample() {
+        // Elements a, b, c at x = 0, 1, 2: beyond them the texture repeats
+        // ..., b, a | a, b, c | c, b, a, a, ... (DESIGN: half-sample symmetric).
+        let t = Texture::new(Array2::from_shape_vec((1, 3), vec![1.0, 2.0, 4.0]).unwrap(), 0.0, 0.0);
+        let got: Vec<f64> = (-4..8).map(|x| t.bilinear(x as f64, 0.0)).collect();
+        assert_eq!(got, vec![4.0, 4.0, 2.0, 1.0, 1.0, 2.0, 4.0, 4.0, 2.0, 1.0, 1.0, 2.0]);
     }
 
     #[test]
