@@ -51,6 +51,7 @@
 pub mod boundary;
 mod deconv;
 pub mod noise;
+pub mod space_variant;
 pub mod sparse;
 pub mod tile;
 
@@ -58,6 +59,9 @@ pub use boundary::Boundary;
 pub use deconv::{Deconvolver, Nsr};
 pub use ipsf_core::fft::{Real, fast_size, time_fft_pair};
 pub use noise::estimate_noise_sigma;
+pub use space_variant::{
+    KernelField, SpaceVariantBlur, SpaceVariantDeconvolver, deblur_space_variant,
+};
 pub use sparse::{Shrink, SparseParams};
 
 use ipsf_core::{Error, Image, Kernel, Plane, Result};
