@@ -94,7 +94,9 @@ pub fn detect_fiducials(shot: &Plane, layout: &Layout) -> Result<Fiducials, Cali
                     if !plausible(&q, span_x, span_y, r) {
                         continue;
                     }
-                    let Some(score) = patch_agreement(shot, layout, &q, thr) else { continue };
+                    let Some(score) = patch_agreement(shot, layout, &q, thr) else {
+                        continue;
+                    };
                     let total: usize = q.iter().map(|b| b.area).sum();
                     let better = best.as_ref().is_none_or(|(_, s, t)| {
                         score > *s + 1e-9 || ((score - *s).abs() <= 1e-9 && total > *t)
@@ -137,7 +139,10 @@ fn patch_agreement(shot: &Plane, layout: &Layout, q: &[Blob; 4], thr: f32) -> Op
     let mut agree = 0usize;
     for p in &layout.patches {
         let r = &p.rect;
-        let (u, v) = (0.5 * (r.x0 + r.x1) as f64 - 0.5, 0.5 * (r.y0 + r.y1) as f64 - 0.5);
+        let (u, v) = (
+            0.5 * (r.x0 + r.x1) as f64 - 0.5,
+            0.5 * (r.y0 + r.y1) as f64 - 0.5,
+        );
         let (x, y) = hom.apply(u, v);
         let (xi, yi) = (x.round(), y.round());
         if xi >= 0.0 && yi >= 0.0 && (xi as usize) < w && (yi as usize) < h {
@@ -166,7 +171,11 @@ fn corners(set: [Blob; 4]) -> Option<[Blob; 4]> {
     let by = |f: &dyn Fn(&Blob) -> f64, max: bool| {
         let mut i = 0;
         for k in 1..4 {
-            let better = if max { f(&set[k]) > f(&set[i]) } else { f(&set[k]) < f(&set[i]) };
+            let better = if max {
+                f(&set[k]) > f(&set[i])
+            } else {
+                f(&set[k]) < f(&set[i])
+            };
             if better {
                 i = k;
             }
@@ -237,13 +246,20 @@ impl Moments {
             return None;
         }
         let circ = n / (4.0 * std::f64::consts::PI * det.sqrt());
-        let (bw, bh) = ((self.x1 - self.x0 + 1) as f64, (self.y1 - self.y0 + 1) as f64);
+        let (bw, bh) = (
+            (self.x1 - self.x0 + 1) as f64,
+            (self.y1 - self.y0 + 1) as f64,
+        );
         let fill = n / (bw * bh);
         let aspect = bw / bh;
         ((0.85..1.15).contains(&circ)
             && (fill - std::f64::consts::FRAC_PI_4).abs() < 0.12
             && (0.75..1.333).contains(&aspect))
-        .then_some(Blob { area: self.n, cx, cy })
+        .then_some(Blob {
+            area: self.n,
+            cx,
+            cy,
+        })
     }
 }
 

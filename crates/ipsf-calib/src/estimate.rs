@@ -194,7 +194,9 @@ pub fn estimate_kernel(
 ) -> Result<KernelFit, CalibError> {
     let n = opts.size;
     if n % 2 == 0 || n < 3 {
-        return Err(CalibError::Invalid(format!("kernel size must be odd and >= 3, got {n}")));
+        return Err(CalibError::Invalid(format!(
+            "kernel size must be odd and >= 3, got {n}"
+        )));
     }
     let (hh, ww) = observed.dim();
     if mask.dim() != (hh, ww) || sharp.dim() != (hh + n - 1, ww + n - 1) {
@@ -221,7 +223,9 @@ pub fn estimate_kernel(
         .map(|((i, j), _)| centred[[i + c, j + c]].powi(2))
         .sum();
     if !(data_diag > 1e-6 * equations as f64) {
-        return Err(CalibError::Estimation("the rendered target has no contrast".into()));
+        return Err(CalibError::Estimation(
+            "the rendered target has no contrast".into(),
+        ));
     }
     let lambda = opts.smoothness * data_diag;
     let op = Operator::new(centred.view(), n);
@@ -237,7 +241,9 @@ pub fn estimate_kernel(
         op.adjoint(&r)
     };
     // Largest eigenvalue of T^T M T by power iteration from a fixed start.
-    let mut v: Vec<f64> = (0..n * n).map(|i| 1.0 + ((i * 7919) % 13) as f64 / 13.0).collect();
+    let mut v: Vec<f64> = (0..n * n)
+        .map(|i| 1.0 + ((i * 7919) % 13) as f64 / 13.0)
+        .collect();
     let mut l_data = 0.0;
     for _ in 0..20 {
         let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -370,7 +376,9 @@ mod tests {
     fn pattern(h: usize, w: usize, seed: u64) -> Array2<f64> {
         let mut s = seed;
         Array2::from_shape_fn((h, w), |_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 33) & 1) as f64
         })
     }

@@ -18,7 +18,10 @@ impl Homography {
     pub fn apply(&self, u: f64, v: f64) -> (f64, f64) {
         let h = &self.0;
         let d = h[6] * u + h[7] * v + h[8];
-        ((h[0] * u + h[1] * v + h[2]) / d, (h[3] * u + h[4] * v + h[5]) / d)
+        (
+            (h[0] * u + h[1] * v + h[2]) / d,
+            (h[3] * u + h[4] * v + h[5]) / d,
+        )
     }
 
     /// The inverse map, or `None` when the matrix is singular.
@@ -94,19 +97,34 @@ impl Homography {
 /// distance to sqrt 2, and the moved points.
 fn normaliser(p: &[(f64, f64)]) -> Option<([f64; 9], Vec<(f64, f64)>)> {
     let n = p.len() as f64;
-    let (mx, my) = p.iter().fold((0.0, 0.0), |a, q| (a.0 + q.0 / n, a.1 + q.1 / n));
+    let (mx, my) = p
+        .iter()
+        .fold((0.0, 0.0), |a, q| (a.0 + q.0 / n, a.1 + q.1 / n));
     let d = p.iter().map(|q| (q.0 - mx).hypot(q.1 - my)).sum::<f64>() / n;
     if !(d > 0.0 && d.is_finite()) {
         return None;
     }
     let s = std::f64::consts::SQRT_2 / d;
     let t = [s, 0.0, -s * mx, 0.0, s, -s * my, 0.0, 0.0, 1.0];
-    Some((t, p.iter().map(|q| (s * (q.0 - mx), s * (q.1 - my))).collect()))
+    Some((
+        t,
+        p.iter().map(|q| (s * (q.0 - mx), s * (q.1 - my))).collect(),
+    ))
 }
 
 fn inv_similarity(t: &[f64; 9]) -> [f64; 9] {
     let s = t[0];
-    [1.0 / s, 0.0, -t[2] / s, 0.0, 1.0 / s, -t[5] / s, 0.0, 0.0, 1.0]
+    [
+        1.0 / s,
+        0.0,
+        -t[2] / s,
+        0.0,
+        1.0 / s,
+        -t[5] / s,
+        0.0,
+        0.0,
+        1.0,
+    ]
 }
 
 fn mul(a: &[f64; 9], b: &[f64; 9]) -> [f64; 9] {
@@ -124,7 +142,8 @@ fn mul(a: &[f64; 9], b: &[f64; 9]) -> [f64; 9] {
 pub(crate) fn solve_dense(a: &mut [f64], b: &mut [f64], n: usize) -> Option<Vec<f64>> {
     let scale = a.iter().map(|v| v.abs()).fold(0.0, f64::max);
     for col in 0..n {
-        let piv = (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))?;
+        let piv =
+            (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))?;
         if !(a[piv * n + col].abs() > 1e-13 * scale) {
             return None;
         }
@@ -193,7 +212,8 @@ pub fn render(
                     for &ox in &offsets {
                         let (u, w) = h_inv.apply(x + ox, y + oy);
                         let (iu, iv) = (u.round(), w.round());
-                        acc += if iu >= 0.0 && iv >= 0.0 && (iu as usize) < cw && (iv as usize) < ch {
+                        acc += if iu >= 0.0 && iv >= 0.0 && (iu as usize) < cw && (iv as usize) < ch
+                        {
                             f64::from(cells[[iv as usize, iu as usize]])
                         } else {
                             outside
@@ -213,8 +233,14 @@ mod tests {
     #[test]
     fn fit_recovers_a_projective_map_and_inverse_undoes_it() {
         let h = Homography([1.9, 0.12, 30.0, -0.08, 2.1, 12.0, 1e-4, -2e-4, 1.0]);
-        let src: Vec<(f64, f64)> = [(0.0, 0.0), (200.0, 5.0), (190.0, 150.0), (3.0, 140.0), (90.0, 70.0)]
-            .to_vec();
+        let src: Vec<(f64, f64)> = [
+            (0.0, 0.0),
+            (200.0, 5.0),
+            (190.0, 150.0),
+            (3.0, 140.0),
+            (90.0, 70.0),
+        ]
+        .to_vec();
         let dst: Vec<(f64, f64)> = src.iter().map(|&(u, v)| h.apply(u, v)).collect();
         let g = Homography::fit(&src, &dst).unwrap();
         let inv = g.inverse().unwrap();
@@ -241,7 +267,12 @@ mod tests {
         let r = render(
             &cells,
             &h.inverse().unwrap(),
-            PixelRect { x0: 0, y0: 0, width: 24, height: 20 },
+            PixelRect {
+                x0: 0,
+                y0: 0,
+                width: 24,
+                height: 20,
+            },
             4,
             1.0,
         );
@@ -251,7 +282,18 @@ mod tests {
         // Half a cell per pixel offset: pixels straddle two cells equally.
         let h = Homography([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
         let shifted = Homography([1.0, 0.0, 0.5, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
-        let r = render(&cells, &shifted.inverse().unwrap(), PixelRect { x0: 1, y0: 0, width: 10, height: 10 }, 4, 1.0);
+        let r = render(
+            &cells,
+            &shifted.inverse().unwrap(),
+            PixelRect {
+                x0: 1,
+                y0: 0,
+                width: 10,
+                height: 10,
+            },
+            4,
+            1.0,
+        );
         let _ = h;
         for ((y, x), &v) in r.indexed_iter() {
             let want = 0.5 * f64::from(cells[[y, x]] + cells[[y, x + 1]]);

@@ -153,7 +153,9 @@ pub fn calibrate(
 ) -> Result<Calibration, CalibError> {
     let n = opts.size;
     if n % 2 == 0 || n < 3 {
-        return Err(CalibError::Invalid(format!("kernel size must be odd and >= 3, got {n}")));
+        return Err(CalibError::Invalid(format!(
+            "kernel size must be odd and >= 3, got {n}"
+        )));
     }
     let (h, w) = shot.dim();
     progress("detection");

@@ -93,16 +93,22 @@ impl Lighting {
             let xs = corners.iter().map(|c| c.0);
             let ys = corners.iter().map(|c| c.1);
             let x0 = xs.clone().fold(f64::INFINITY, f64::min).floor().max(0.0) as usize;
-            let x1 = (xs.fold(f64::NEG_INFINITY, f64::max).ceil().max(0.0) as usize).min(w.saturating_sub(1));
+            let x1 = (xs.fold(f64::NEG_INFINITY, f64::max).ceil().max(0.0) as usize)
+                .min(w.saturating_sub(1));
             let y0 = ys.clone().fold(f64::INFINITY, f64::min).floor().max(0.0) as usize;
-            let y1 = (ys.fold(f64::NEG_INFINITY, f64::max).ceil().max(0.0) as usize).min(h.saturating_sub(1));
+            let y1 = (ys.fold(f64::NEG_INFINITY, f64::max).ceil().max(0.0) as usize)
+                .min(h.saturating_sub(1));
             for y in y0..=y1 {
                 for x in x0..=x1 {
                     let (u, v) = inv.apply(x as f64, y as f64);
                     let val = shot[[y, x]];
                     if u > u0 && u < u1 && v > v0 && v < v1 && val < saturation {
                         let s = (x as f64, y as f64, f64::from(val));
-                        if p.black { black.push(s) } else { white.push(s) }
+                        if p.black {
+                            black.push(s)
+                        } else {
+                            white.push(s)
+                        }
                     }
                 }
             }
@@ -127,7 +133,9 @@ impl Lighting {
                 }
             }
             let c = solve_dense(&mut ata, &mut atb, TERMS).ok_or_else(|| {
-                CalibError::Lighting(format!("the {what} patches do not determine a smooth level"))
+                CalibError::Lighting(format!(
+                    "the {what} patches do not determine a smooth level"
+                ))
             })?;
             Ok(c.try_into().expect("TERMS coefficients"))
         };
@@ -173,7 +181,8 @@ impl Lighting {
             }
             let b = basis(frame, (origin.0 + c) as f64, (origin.1 + r) as f64);
             let zv = z[[r, c]];
-            let row: [f64; N] = std::array::from_fn(|i| if i < TERMS { b[i] } else { b[i - TERMS] * zv });
+            let row: [f64; N] =
+                std::array::from_fn(|i| if i < TERMS { b[i] } else { b[i - TERMS] * zv });
             let yv = observed[[r, c]];
             for i in 0..N {
                 atb[i] += row[i] * yv;
@@ -182,8 +191,9 @@ impl Lighting {
                 }
             }
         }
-        let c = solve_dense(&mut ata, &mut atb, N)
-            .ok_or_else(|| CalibError::Lighting("the target does not determine the lighting".into()))?;
+        let c = solve_dense(&mut ata, &mut atb, N).ok_or_else(|| {
+            CalibError::Lighting("the target does not determine the lighting".into())
+        })?;
         Ok(Lighting {
             offset: std::array::from_fn(|i| c[i]),
             gain: std::array::from_fn(|i| c[TERMS + i]),
@@ -193,21 +203,37 @@ impl Lighting {
 
     /// Range of `B` over the target's outline corners and centre: `(min, max)`.
     pub fn gain_range(&self, target: &Target, hom: &Homography) -> (f64, f64) {
-        let (w, h) = (target.layout.width_cells as f64, target.layout.height_cells as f64);
-        let pts = [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h), (0.5 * w, 0.5 * h), (0.5 * w, 0.0), (0.0, 0.5 * h), (w, 0.5 * h), (0.5 * w, h)];
+        let (w, h) = (
+            target.layout.width_cells as f64,
+            target.layout.height_cells as f64,
+        );
+        let pts = [
+            (0.0, 0.0),
+            (w, 0.0),
+            (w, h),
+            (0.0, h),
+            (0.5 * w, 0.5 * h),
+            (0.5 * w, 0.0),
+            (0.0, 0.5 * h),
+            (w, 0.5 * h),
+            (0.5 * w, h),
+        ];
         pts.iter()
             .map(|&(u, v)| {
                 let (x, y) = hom.apply(u - 0.5, v - 0.5);
                 self.gain_at(x, y)
             })
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), g| (a.min(g), b.max(g)))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), g| {
+                (a.min(g), b.max(g))
+            })
     }
 
     fn check(&self, target: &Target, hom: &Homography) -> Result<(), CalibError> {
         let (lo, _) = self.gain_range(target, hom);
         if !(lo > 0.0) {
             return Err(CalibError::Lighting(
-                "the white patches are not brighter than the black ones everywhere on the target".into(),
+                "the white patches are not brighter than the black ones everywhere on the target"
+                    .into(),
             ));
         }
         Ok(())

@@ -48,14 +48,26 @@ pub fn centroid(k: &Array2<f64>) -> (f64, f64) {
 ///
 /// # Errors
 /// As [`ipsf_numeric`].
-pub fn model_kernel(r_px: f64, f: f64, centre: (f64, f64), n: usize) -> Result<Array2<f64>, CalibError> {
+pub fn model_kernel(
+    r_px: f64,
+    f: f64,
+    centre: (f64, f64),
+    n: usize,
+) -> Result<Array2<f64>, CalibError> {
     let s_b = 2.0 * r_px;
     let t_f = 0.5 * f;
     let traj = FnTrajectory {
         centre: move |_t: f64| centre,
         radius: move |t: f64| s_b * (t - t_f).abs(),
     };
-    Ok(ipsf_numeric(&traj, -0.5, 0.5, &Sizing::fixed(n), &NumericOptions::default())?.kernel)
+    Ok(ipsf_numeric(
+        &traj,
+        -0.5,
+        0.5,
+        &Sizing::fixed(n),
+        &NumericOptions::default(),
+    )?
+    .kernel)
 }
 
 fn l1(a: &Array2<f64>, b: &Array2<f64>) -> f64 {
@@ -99,7 +111,8 @@ pub fn fit_model(k: &Array2<f64>) -> Result<ModelFit, CalibError> {
     let cen = centroid(k);
     let r_max = 0.5 * n as f64;
     let r_min = 0.3;
-    let cost = |r: f64, f: f64| -> Result<f64, CalibError> { Ok(l1(k, &model_kernel(r, f, cen, n)?)) };
+    let cost =
+        |r: f64, f: f64| -> Result<f64, CalibError> { Ok(l1(k, &model_kernel(r, f, cen, n)?)) };
     let mut best = (f64::INFINITY, 1.0, 0.0);
     let grid = 16;
     for fi in 0..=8 {
@@ -112,7 +125,9 @@ pub fn fit_model(k: &Array2<f64>) -> Result<ModelFit, CalibError> {
         for &r in &rs {
             costs.push(cost(r, f)?);
         }
-        let i = (0..grid).min_by(|&a, &b| costs[a].total_cmp(&costs[b])).expect("grid");
+        let i = (0..grid)
+            .min_by(|&a, &b| costs[a].total_cmp(&costs[b]))
+            .expect("grid");
         let (a, b) = (rs[i.saturating_sub(1)], rs[(i + 1).min(grid - 1)]);
         let (r, v) = golden(a, b, |r| cost(r, f))?;
         for (v, r) in [(costs[i], rs[i]), (v, r)] {

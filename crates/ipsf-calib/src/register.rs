@@ -11,7 +11,8 @@
 //!    neighbours. Every block sees the same kernel, so the peak shifts
 //!    differ only by the homography's error; the shifts less their mean are
 //!    the corrections, and the homography is refitted to the corrected
-//!    block centres. Two passes (the second with a smaller search).
+//!    block centres (up to 10 x 10 blocks). Three passes, searching 6, 2
+//!    and 1 px.
 //!
 //! Removing the mean shift keeps the translation of the fiducial fit: the
 //! kernel's own offset stays in the kernel, whose centre element is then
@@ -30,12 +31,16 @@ use crate::target::Target;
 use ipsf_core::Plane;
 
 /// Side of an alignment block, sensor px.
-pub const BLOCK_PX: usize = 64;
+pub const BLOCK_PX: usize = 32;
+
+/// Most blocks per side of the grid.
+const MAX_GRID: usize = 10;
 
 /// Below this median peak correlation the shot is taken not to show the
-/// target (chance level for a 64 x 64 block at 2 px per cell is about 0.1;
-/// the right target scores above 0.4 even behind a 10 px blur).
-pub const MIN_MATCH: f64 = 0.25;
+/// target (the peak of chance correlations over the search of a 32 x 32
+/// block at 2 px per cell is about 0.15; the right target scores 0.75 in
+/// the tests).
+pub const MIN_MATCH: f64 = 0.4;
 
 /// Range of cell scales accepted, sensor px per cell (the contract's 1 to 4,
 /// with room for error in the user's framing).
@@ -70,7 +75,11 @@ pub struct Registration {
 /// [`SCALE_RANGE`], [`CalibError::Coverage`] below [`MIN_COVERAGE`],
 /// [`CalibError::Mismatch`] when the shot does not correlate with the
 /// target.
-pub fn register(shot: &Plane, target: &Target, fid: &Fiducials) -> Result<Registration, CalibError> {
+pub fn register(
+    shot: &Plane,
+    target: &Target,
+    fid: &Fiducials,
+) -> Result<Registration, CalibError> {
     let l = &target.layout;
     let (h, w) = shot.dim();
     let mut hom = Homography::fit(&l.fiducials, &fid.centres_px)
@@ -92,7 +101,7 @@ pub fn register(shot: &Plane, target: &Target, fid: &Fiducials) -> Result<Regist
     let mut score = 0.0;
     let mut blocks = 0;
     let mut rms = 0.0;
-    for search in [6usize, 2] {
+    for search in [6usize, 2, 1] {
         let pass = align_blocks(shot, target, &hom, search);
         let mut scores: Vec<f64> = pass.iter().map(|b| b.score).collect();
         scores.sort_by(f64::total_cmp);
@@ -108,7 +117,9 @@ pub fn register(shot: &Plane, target: &Target, fid: &Fiducials) -> Result<Regist
             )));
         }
         let n = good.len() as f64;
-        let (mx, my) = good.iter().fold((0.0, 0.0), |a, b| (a.0 + b.shift.0 / n, a.1 + b.shift.1 / n));
+        let (mx, my) = good.iter().fold((0.0, 0.0), |a, b| {
+            (a.0 + b.shift.0 / n, a.1 + b.shift.1 / n)
+        });
         let src: Vec<(f64, f64)> = good.iter().map(|b| b.cell).collect();
         let dst: Vec<(f64, f64)> = good
             .iter()
@@ -174,13 +185,10 @@ fn align_blocks(shot: &Plane, target: &Target, hom: &Homography, search: usize) 
     let l = &target.layout;
     let n = &l.noise;
     let inv = hom.inverse().expect("a fitted homography is invertible");
-    let scale = hom.scale_at(
-        0.5 * (n.x0 + n.x1) as f64,
-        0.5 * (n.y0 + n.y1) as f64,
-    );
+    let scale = hom.scale_at(0.5 * (n.x0 + n.x1) as f64, 0.5 * (n.y0 + n.y1) as f64);
     let cells_per_block = BLOCK_PX as f64 / scale;
-    let nx = ((n.width() as f64 / cells_per_block).floor() as usize).clamp(1, 6);
-    let ny = ((n.height() as f64 / cells_per_block).floor() as usize).clamp(1, 6);
+    let nx = ((n.width() as f64 / cells_per_block).floor() as usize).clamp(1, MAX_GRID);
+    let ny = ((n.height() as f64 / cells_per_block).floor() as usize).clamp(1, MAX_GRID);
     let (h, w) = shot.dim();
     let centres: Vec<(f64, f64)> = (0..ny)
         .flat_map(|j| (0..nx).map(move |i| (i, j)))
@@ -194,7 +202,11 @@ fn align_blocks(shot: &Plane, target: &Target, hom: &Homography, search: usize) 
     // Half-side of the compared square: fits in the block's share of the
     // noise area.
     let half = ((BLOCK_PX / 2) as f64)
-        .min(0.5 * scale * (n.width() as f64 / nx as f64).min(n.height() as f64 / ny as f64) - search as f64 - 1.0)
+        .min(
+            0.5 * scale * (n.width() as f64 / nx as f64).min(n.height() as f64 / ny as f64)
+                - search as f64
+                - 1.0,
+        )
         .floor();
     if half < 8.0 {
         return Vec::new();
@@ -263,7 +275,11 @@ fn peak(surf: &Array2<f64>, s: usize) -> ((f64, f64), f64) {
     let side = surf.nrows();
     let sub = |m: f64, c: f64, p: f64| {
         let d = m - 2.0 * c + p;
-        if d < 0.0 { (0.5 * (m - p) / d).clamp(-0.5, 0.5) } else { 0.0 }
+        if d < 0.0 {
+            (0.5 * (m - p) / d).clamp(-0.5, 0.5)
+        } else {
+            0.0
+        }
     };
     let fx = if bx > 0 && bx + 1 < side {
         sub(surf[[by, bx - 1]], bv, surf[[by, bx + 1]])
@@ -275,10 +291,7 @@ fn peak(surf: &Array2<f64>, s: usize) -> ((f64, f64), f64) {
     } else {
         0.0
     };
-    (
-        (bx as f64 - s as f64 + fx, by as f64 - s as f64 + fy),
-        bv,
-    )
+    ((bx as f64 - s as f64 + fx, by as f64 - s as f64 + fy), bv)
 }
 
 #[cfg(test)]
@@ -300,7 +313,9 @@ mod tests {
     fn ncc_of_a_window_with_itself_is_one_at_its_shift() {
         let mut st = 12345u64;
         let b = Array2::from_shape_fn((14, 14), |_| {
-            st = st.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (st >> 40) as f64
         });
         let a = b.slice(s![3..13, 1..11]).to_owned();

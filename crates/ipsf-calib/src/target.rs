@@ -205,7 +205,11 @@ impl Target {
     ///
     /// # Errors
     /// As [`Layout::new`].
-    pub fn generate(width_cells: usize, height_cells: usize, seed: u64) -> Result<Target, CalibError> {
+    pub fn generate(
+        width_cells: usize,
+        height_cells: usize,
+        seed: u64,
+    ) -> Result<Target, CalibError> {
         let layout = Layout::new(width_cells, height_cells)?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut cells = Array2::<f32>::zeros((height_cells, width_cells));
@@ -233,7 +237,9 @@ impl Target {
         };
         let planes = image.planes();
         if planes.len() == 3 && (planes[0] != planes[1] || planes[0] != planes[2]) {
-            return Err(not("it is a colour image, a target is black and white".into()));
+            return Err(not(
+                "it is a colour image, a target is black and white".into()
+            ));
         }
         let cells = planes[0].clone();
         let (h, w) = cells.dim();

@@ -100,7 +100,9 @@ pub fn gaussian_blur(x: &Array2<f64>, sigma: f64) -> Array2<f64> {
         return x.clone();
     }
     let r = (3.0 * sigma).ceil() as isize;
-    let w: Vec<f64> = (-r..=r).map(|d| (-(d * d) as f64 / (2.0 * sigma * sigma)).exp()).collect();
+    let w: Vec<f64> = (-r..=r)
+        .map(|d| (-(d * d) as f64 / (2.0 * sigma * sigma)).exp())
+        .collect();
     let s: f64 = w.iter().sum();
     let w: Vec<f64> = w.iter().map(|v| v / s).collect();
     let (h, wd) = x.dim();
@@ -109,7 +111,11 @@ pub fn gaussian_blur(x: &Array2<f64>, sigma: f64) -> Array2<f64> {
             let mut acc = 0.0;
             for (k, wk) in w.iter().enumerate() {
                 let d = k as isize - r;
-                let (ii, jj) = if horizontal { (i as isize, j as isize + d) } else { (i as isize + d, j as isize) };
+                let (ii, jj) = if horizontal {
+                    (i as isize, j as isize + d)
+                } else {
+                    (i as isize + d, j as isize)
+                };
                 if ii >= 0 && jj >= 0 && (ii as usize) < h && (jj as usize) < wd {
                     acc += wk * src[[ii as usize, jj as usize]];
                 }
@@ -146,7 +152,10 @@ impl View {
     /// The inverse map, by solving the 2 x 2 projective system exactly.
     pub fn unmap(&self, x: f64, y: f64) -> (f64, f64) {
         let (sn, cs) = self.rot_deg.to_radians().sin_cos();
-        let (px, py) = ((x - self.centre.0) / self.px_per_cell, (y - self.centre.1) / self.px_per_cell);
+        let (px, py) = (
+            (x - self.centre.0) / self.px_per_cell,
+            (y - self.centre.1) / self.px_per_cell,
+        );
         // (px, py) d = R (a, b), d = 1 + p . (a, b)  =>  (R - (px, py) p^T) (a, b) = (px, py)
         let m = [
             [cs - px * self.persp.0, sn - px * self.persp.1],
@@ -162,30 +171,44 @@ impl View {
 /// The sharp scene in sensor pixels on `[-margin, w + margin) x [-margin, h + margin)`:
 /// the target's cells averaged over 16 x 16 point samples of each pixel,
 /// `background` outside the target.
-pub fn render_scene(target: &Target, view: &View, w: usize, h: usize, margin: usize, background: f64) -> Array2<f64> {
+pub fn render_scene(
+    target: &Target,
+    view: &View,
+    w: usize,
+    h: usize,
+    margin: usize,
+    background: f64,
+) -> Array2<f64> {
     const S: usize = 16;
     let (ch, cw) = target.cells.dim();
     let (hh, ww) = (h + 2 * margin, w + 2 * margin);
     let mut out = Array2::<f64>::zeros((hh, ww));
-    out.axis_iter_mut(ndarray::Axis(0)).into_par_iter().enumerate().for_each(|(i, mut row)| {
-        for (j, v) in row.iter_mut().enumerate() {
-            let (x, y) = (j as f64 - margin as f64, i as f64 - margin as f64);
-            let mut acc = 0.0;
-            for a in 0..S {
-                for b in 0..S {
-                    let (sx, sy) = (x - 0.5 + (b as f64 + 0.5) / S as f64, y - 0.5 + (a as f64 + 0.5) / S as f64);
-                    let (u, vv) = view.unmap(sx, sy);
-                    let (iu, iv) = ((u + 0.5).floor(), (vv + 0.5).floor());
-                    acc += if iu >= 0.0 && iv >= 0.0 && (iu as usize) < cw && (iv as usize) < ch {
-                        f64::from(target.cells[[iv as usize, iu as usize]])
-                    } else {
-                        background
-                    };
+    out.axis_iter_mut(ndarray::Axis(0))
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(i, mut row)| {
+            for (j, v) in row.iter_mut().enumerate() {
+                let (x, y) = (j as f64 - margin as f64, i as f64 - margin as f64);
+                let mut acc = 0.0;
+                for a in 0..S {
+                    for b in 0..S {
+                        let (sx, sy) = (
+                            x - 0.5 + (b as f64 + 0.5) / S as f64,
+                            y - 0.5 + (a as f64 + 0.5) / S as f64,
+                        );
+                        let (u, vv) = view.unmap(sx, sy);
+                        let (iu, iv) = ((u + 0.5).floor(), (vv + 0.5).floor());
+                        acc += if iu >= 0.0 && iv >= 0.0 && (iu as usize) < cw && (iv as usize) < ch
+                        {
+                            f64::from(target.cells[[iv as usize, iu as usize]])
+                        } else {
+                            background
+                        };
+                    }
                 }
+                *v = acc / (S * S) as f64;
             }
-            *v = acc / (S * S) as f64;
-        }
-    });
+        });
     out
 }
 
@@ -201,22 +224,29 @@ pub fn convolve_valid(x: &Array2<f64>, k: &Array2<f64>) -> Array2<f64> {
         .map(|((a, b), v)| (a, b, *v))
         .collect();
     let mut out = Array2::<f64>::zeros((oh, ow));
-    out.axis_iter_mut(ndarray::Axis(0)).into_par_iter().enumerate().for_each(|(i, mut row)| {
-        for (j, v) in row.iter_mut().enumerate() {
-            let mut acc = 0.0;
-            for &(a, b, kv) in &taps {
-                acc += kv * x[[i + n - 1 - a, j + n - 1 - b]];
+    out.axis_iter_mut(ndarray::Axis(0))
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(i, mut row)| {
+            for (j, v) in row.iter_mut().enumerate() {
+                let mut acc = 0.0;
+                for &(a, b, kv) in &taps {
+                    acc += kv * x[[i + n - 1 - a, j + n - 1 - b]];
+                }
+                *v = acc;
             }
-            *v = acc;
-        }
-    });
+        });
     out
 }
 
 /// sRGB encoding of IEC 61966-2-1 (linear -> stored), written here for the
 /// tests.
 pub fn srgb_encode(l: f64) -> f64 {
-    if l <= 0.003_130_8 { 12.92 * l } else { 1.055 * l.powf(1.0 / 2.4) - 0.055 }
+    if l <= 0.003_130_8 {
+        12.92 * l
+    } else {
+        1.055 * l.powf(1.0 / 2.4) - 0.055
+    }
 }
 
 /// How the simulated photograph is lit and stored.
@@ -230,8 +260,8 @@ pub struct Capture {
     pub bits: u32,
     /// sRGB-encode before quantising.
     pub srgb: bool,
-    /// Add a saturating highlight at this pixel.
-    pub highlight_px: Option<(f64, f64)>,
+    /// Exposure factor; above 1 the brightest whites clip (saturate).
+    pub overexpose: f64,
     pub seed: u64,
 }
 
@@ -250,13 +280,32 @@ pub fn expose(z: &Array2<f64>, cap: &Capture) -> Array2<f32> {
         let rho2 = (x - 0.45).powi(2) + (y - 0.55).powi(2);
         let illum = 0.95 * (1.0 - 0.6 * rho2) * (1.0 - 0.2 * x);
         let stray = 0.015 + 0.02 * y;
-        let mut lin = illum * (rb + (rw - rb) * z[[i, j]]) + stray;
-        if let Some((hx, hy)) = cap.highlight_px {
-            let d2 = (j as f64 - hx).powi(2) + (i as f64 - hy).powi(2);
-            lin += 1.5 * (-d2 / 18.0).exp();
-        }
+        let lin = cap.overexpose * (illum * (rb + (rw - rb) * z[[i, j]]) + stray);
         let e = lin.max(0.0) * cap.full_well_e;
-        let e = if e > 0.0 { Poisson::new(e).unwrap().sample(&mut rng) } else { 0.0 };
+        let e = if e > 0.0 {
+            Poisson::new(e).unwrap().sample(&mut rng)
+        } else {
+            0.0
+        };
+        let v = (e / cap.full_well_e + normal.sample(&mut rng)).clamp(0.0, 1.0);
+        let s = if cap.srgb { srgb_encode(v) } else { v };
+        ((s * levels).round() / levels) as f32
+    })
+}
+
+/// Noise and storage only (no lighting): a photograph whose exposure is
+/// already set, `x` on the linear [0, 1] scale.
+pub fn expose_flat(x: &Array2<f64>, cap: &Capture) -> Array2<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(cap.seed);
+    let normal = Normal::new(0.0, cap.read_sigma).unwrap();
+    let levels = ((1u64 << cap.bits) - 1) as f64;
+    x.mapv(|lin| {
+        let e = lin.max(0.0) * cap.full_well_e;
+        let e = if e > 0.0 {
+            Poisson::new(e).unwrap().sample(&mut rng)
+        } else {
+            0.0
+        };
         let v = (e / cap.full_well_e + normal.sample(&mut rng)).clamp(0.0, 1.0);
         let s = if cap.srgb { srgb_encode(v) } else { v };
         ((s * levels).round() / levels) as f32
@@ -271,7 +320,11 @@ pub fn l1(a: &Array2<f64>, b: &Array2<f64>) -> f64 {
 /// The translation `extra` (px) minimising `L1(k, make(extra))`, from
 /// `start`, by coordinate-wise golden-section search (three rounds):
 /// `(extra, L1)`.
-pub fn align(k: &Array2<f64>, start: (f64, f64), make: impl Fn((f64, f64)) -> Array2<f64>) -> ((f64, f64), f64) {
+pub fn align(
+    k: &Array2<f64>,
+    start: (f64, f64),
+    make: impl Fn((f64, f64)) -> Array2<f64>,
+) -> ((f64, f64), f64) {
     let mut e = start;
     let mut best = l1(k, &make(e));
     let g = 0.5 * (5f64.sqrt() - 1.0);
@@ -324,7 +377,12 @@ pub fn leaves(h: usize, w: usize, count: usize, seed: u64) -> Array2<f64> {
     let discs: Vec<(f64, f64, f64, f64)> = (0..count)
         .map(|_| {
             let r = 3.0 * (1.0 / (1.0 - rng.random::<f64>() * 0.97)).sqrt();
-            (rng.random::<f64>() * w as f64, rng.random::<f64>() * h as f64, r, 0.1 + 0.8 * rng.random::<f64>())
+            (
+                rng.random::<f64>() * w as f64,
+                rng.random::<f64>() * h as f64,
+                r,
+                0.1 + 0.8 * rng.random::<f64>(),
+            )
         })
         .collect();
     Array2::from_shape_fn((h, w), |(i, j)| {
