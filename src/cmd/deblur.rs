@@ -17,7 +17,9 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use ipsf::core::io::{WriteOptions, ensure_distinct, read_image, read_kernel, write_image};
 use ipsf::core::{Image, Limits};
-use ipsf::restore::{Boundary, DeblurOptions, Method, Noise, deblur, normalize_kernel};
+use ipsf::restore::{
+    Boundary, DeblurOptions, Kernel, Method, MethodKind, Noise, WienerNsr, deblur_with_progress,
+};
 
 /// Arguments of `ipsf deblur`.
 #[derive(clap::Args, Debug)]
@@ -31,7 +33,7 @@ pub struct Args {
     /// Method. By default, hyper-laplacian (sparse gradient prior, weight
     /// set from the noise sigma), or wiener when `--nsr` is given.
     #[arg(long, value_name = "METHOD")]
-    pub method: Option<Method>,
+    pub method: Option<MethodKind>,
     /// Constant Wiener noise-to-signal ratio (>= 0; selects wiener when no
     /// method is given; refused with another method).
     #[arg(
@@ -61,33 +63,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // `--nsr` is the Wiener filter's parameter: without an explicit method it
     // selects Wiener, so `ipsf deblur IN --kernel K --nsr X --out OUT` is the
     // paper's method.
-    let method = match (args.method, args.nsr) {
+    let kind = match (args.method, args.nsr) {
         (Some(m), _) => m,
-        (None, Some(_)) => Method::Wiener,
-        (None, None) => Method::default(),
+        (None, Some(_)) => MethodKind::Wiener,
+        (None, None) => MethodKind::default(),
     };
-    let noise = match (args.nsr, args.noise_sigma) {
-        (Some(x), _) => {
-            if !(x.is_finite() && x >= 0.0) {
-                crate::usage!("--nsr must be a finite number >= 0, got {x}");
-            }
-            if method != Method::Wiener {
-                crate::usage!("--nsr applies to --method wiener only; use --noise-sigma");
-            }
-            Noise::Nsr(x)
+    let noise = match args.noise_sigma {
+        Some(s) if !(s.is_finite() && s >= 0.0) => {
+            crate::usage!("--noise-sigma must be a finite number >= 0, got {s}")
         }
-        (None, Some(s)) => {
-            if !(s.is_finite() && s >= 0.0) {
-                crate::usage!("--noise-sigma must be a finite number >= 0, got {s}");
-            }
-            Noise::Sigma(s)
-        }
-        (None, None) => Noise::Estimate,
+        Some(s) => Noise::Sigma(s),
+        None => Noise::Estimate,
     };
     let iterations = match args.iterations {
         None => 30,
         Some(n) if n >= 1 => n as usize,
         Some(n) => crate::usage!("--iterations must be at least 1, got {n}"),
+    };
+    let method = match args.nsr {
+        Some(x) if !(x.is_finite() && x >= 0.0) => {
+            crate::usage!("--nsr must be a finite number >= 0, got {x}")
+        }
+        Some(_) if kind != MethodKind::Wiener => {
+            crate::usage!("--nsr applies to --method wiener only; use --noise-sigma")
+        }
+        Some(x) => Method::Wiener {
+            nsr: WienerNsr::Constant(x),
+        },
+        None => kind.with_noise(noise, iterations),
     };
     // Fail on bad output paths before the work.
     ipsf::core::io::ImageFormat::from_path(&args.out)?;
@@ -96,30 +99,32 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     let limits = Limits::default();
     let image = read_image(&args.input, &limits)?;
-    let mut kernel = read_kernel(&args.kernel, &limits)?;
-    let sum: f64 = kernel.sum();
-    if (sum - 1.0).abs() <= 1e-6 {
-        // Shape and sign checks up front, so the error names the kernel file.
-        ipsf::restore::validate_kernel(&kernel, image.dim())
-            .with_context(|| format!("{}", args.kernel.display()))?;
+    let array = read_kernel(&args.kernel, &limits)?;
+    // Checked once, here, so the error names the kernel file; a kernel whose
+    // sum cannot be normalised is bad data (exit 1).
+    let kernel = if (array.sum() - 1.0).abs() <= 1e-6 {
+        Kernel::new(array).with_context(|| format!("{}", args.kernel.display()))?
     } else {
-        // A kernel whose sum cannot be normalised is bad data (exit 1).
-        let s = normalize_kernel(&mut kernel, image.dim())
+        let (k, s) = Kernel::normalized(array)
             .map_err(|e| anyhow::anyhow!("{}: {e}", args.kernel.display()))?;
         eprintln!(
             "ipsf: warning: {}: kernel sums to {s}; normalised to 1",
             args.kernel.display()
         );
-    }
+        k
+    };
+    kernel
+        .check_fits(image.dim())
+        .with_context(|| format!("{}", args.kernel.display()))?;
     let opts = DeblurOptions {
         method,
-        noise,
         boundary: args.boundary.unwrap_or_default(),
-        iterations,
         ..Default::default()
     };
 
-    let bar = if std::io::IsTerminal::is_terminal(&std::io::stderr()) && method != Method::Wiener {
+    let bar = if std::io::IsTerminal::is_terminal(&std::io::stderr())
+        && method.kind() != MethodKind::Wiener
+    {
         let b = ProgressBar::new(0);
         b.set_style(
             ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len}").expect("valid template"),
@@ -135,7 +140,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             b.set_position(done as u64);
         }
     };
-    let (out, report) = deblur(&image, &kernel, &opts, &progress)
+    let (out, report) = deblur_with_progress(&image, &kernel, &opts, &progress)
         .with_context(|| format!("deblurring {}", args.input.display()))?;
     if let Some(b) = &bar {
         b.finish_and_clear();

@@ -17,13 +17,13 @@ use ndarray::{Array2, s};
 use ipsf_core::{Image, Plane, Result};
 use ipsf_metrics::{Comparison, compare};
 use ipsf_optics::Camera;
-use ipsf_restore::{DeblurOptions, Method, Noise, deblur};
+use ipsf_restore::{DeblurOptions, Kernel, MethodKind, Noise, deblur};
 use ipsf_sim::{Capture, Scene, simulate};
 
 /// The two deblurring methods every figure shows.
-pub const METHODS: [(Method, &str); 2] = [
-    (Method::Wiener, "wiener"),
-    (Method::HyperLaplacian, "default"),
+pub const METHODS: [(MethodKind, &str); 2] = [
+    (MethodKind::Wiener, "wiener"),
+    (MethodKind::HyperLaplacian, "default"),
 ];
 
 /// A capture with its deblurred images and their scores.
@@ -51,19 +51,19 @@ impl Trial {
 /// Deblurs `observed` with `kernel` by `method`, the noise sigma known.
 ///
 /// # Errors
-/// From [`ipsf_restore::deblur`].
+/// From [`ipsf_restore::Kernel::new`] and [`ipsf_restore::deblur`].
 pub fn deblur_plane(
     observed: &Plane,
     kernel: &ndarray::Array2<f64>,
-    method: Method,
+    method: MethodKind,
     sigma: f64,
 ) -> Result<Plane> {
     let opts = DeblurOptions {
-        method,
-        noise: Noise::Sigma(sigma),
+        method: method.with_noise(Noise::Sigma(sigma), 30),
         ..DeblurOptions::default()
     };
-    let (img, _) = deblur(&Image::gray(observed.clone()), kernel, &opts, &|_, _| {})?;
+    let kernel = Kernel::new(kernel.clone())?;
+    let (img, _) = deblur(&Image::gray(observed.clone()), &kernel, &opts)?;
     Ok(img.into_planes().remove(0).mapv(|v| v.clamp(0.0, 1.0)))
 }
 

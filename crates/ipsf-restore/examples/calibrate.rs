@@ -10,7 +10,7 @@
 mod common;
 
 use common::*;
-use ipsf_restore::{Boundary, Deconvolver, Nsr, SparseParams};
+use ipsf_restore::{Boundary, Deconvolver, Kernel, Nsr, RunOptions, Solver, SparseParams};
 
 fn main() {
     let n = 160;
@@ -35,13 +35,13 @@ fn main() {
         for (name, sharp) in &images {
             let truth = crop(sharp, r);
             let y = add_noise(&convolve_valid(sharp, &kernel), sigma, 7);
-            let d = Deconvolver::<f32>::new(y.dim(), &kernel, Boundary::Reflect).unwrap();
-            let fill = ipsf_restore::mean(&y) as f32;
+            let k = Kernel::new(kernel.clone()).unwrap();
+            let d = Deconvolver::<f32>::new(y.dim(), &k, Boundary::Reflect).unwrap();
             let best_w = (0..40)
                 .map(|e| 10f64.powf(-6.0 + 0.15 * e as f64))
                 .map(|nsr| psnr(&d.wiener(&y, Nsr::Constant(nsr)), &truth))
                 .fold(f64::MIN, f64::max);
-            let l1 = ipsf_restore::laplacian_nsr_from_sigma(&y, &kernel, sigma);
+            let l1 = ipsf_restore::laplacian_nsr_from_sigma(&y, &k, sigma);
             let wg = psnr(&d.wiener(&y, Nsr::Laplacian(l1)), &truth);
             let mut line = format!(
                 "sigma {sigma:.3} {name:12} wiener-best {best_w:6.2} wiener-gradient {wg:6.2} |"
@@ -50,7 +50,7 @@ fn main() {
                 for &c in &cs {
                     let mut p = SparseParams::for_noise(alpha, sigma);
                     p.lambda = c * sigma.powf(-1.25);
-                    let x = d.sparse_prior(&y, &p, fill, &|_, _| {});
+                    let x = d.solve(&y, &Solver::Sparse(p), &RunOptions::default());
                     line += &format!(" a{alpha:.2} c{c}: {:6.2}", psnr(&x, &truth));
                 }
             }

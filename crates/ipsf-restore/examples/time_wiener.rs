@@ -4,15 +4,15 @@
 //! `padded H W`, `wiener S`, `fft_pair S`.
 use ipsf_core::Limits;
 use ipsf_core::io::{read_image, read_kernel};
-use ipsf_restore::{Boundary, Deconvolver, Nsr, time_fft_pair};
+use ipsf_restore::{Boundary, Deconvolver, Kernel, Nsr, Solver, time_fft_pair};
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let img = read_image(&a[1], &Limits::default()).expect("image");
-    let k = read_kernel(&a[2], &Limits::default()).expect("kernel");
+    let k = Kernel::new(read_kernel(&a[2], &Limits::default()).expect("kernel")).expect("kernel");
     let nsr: f64 = a[3].parse().expect("nsr");
     let d = Deconvolver::<f32>::new(img.dim(), &k, Boundary::Reflect).expect("plan");
-    let (ph, pw) = d.padded_shape();
+    let (ph, pw) = d.padded_shape(&Solver::Wiener(Nsr::Constant(nsr)));
     println!("padded {ph} {pw}");
     let mut best = f64::INFINITY;
     for _ in 0..3 {

@@ -1,429 +1,197 @@
 //! The planned deconvolver: one image shape, one kernel, one boundary mode.
 
-use ipsf_core::fft::{Crop, Fft2, Real, Spectrum, transfer_function};
-use ndarray::Array2;
-use rayon::prelude::*;
-use rustfft::num_complex::Complex;
+use std::sync::{Arc, Mutex};
 
-use crate::boundary::{Boundary, Geometry};
-use crate::sparse::{Shrink, SparseParams};
-use crate::validate_kernel;
-use ipsf_core::{Kernel, Plane, Result};
+use ipsf_core::fft::Real;
+use ipsf_core::{Error, Plane, Result};
 
-/// The regularisation of the Wiener filter
-/// `G(w) = conj(H(w)) / (|H(w)|^2 + NSR(w))`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Nsr {
-    /// A constant noise-to-signal power ratio.
-    Constant(f64),
-    /// `NSR(w) = lambda0 * L(w)` with `L(u, v) = 4 sin^2(pi u / H) + 4 sin^2(pi v / W)`
-    /// the symbol of the discrete Laplacian: the Wiener filter for a signal
-    /// whose power spectrum falls as `1 / |w|^2` (see [`crate::laplacian_nsr_from_sigma`]).
-    Laplacian(f64),
+use crate::boundary::{Boundary, pad_widths};
+use crate::grid::Grid;
+use crate::kernel::Kernel;
+use crate::method::{Method, Solver};
+use crate::nsr::Nsr;
+use crate::reach::solver_reach;
+use crate::stats::mean;
+
+/// Options of one [`Deconvolver`] run. By default: the plane's own mean as
+/// the padding's fill constant, no progress reports.
+#[derive(Clone, Copy, Default)]
+pub struct RunOptions<'a> {
+    /// Fill constant of the padding (tiles use the whole image's mean). By
+    /// default the plane's mean.
+    pub fill: Option<f32>,
+    /// `progress(done, total)`, called as iterations complete. By default none.
+    pub progress: Option<&'a (dyn Fn(usize, usize) + Sync)>,
 }
 
 /// A deconvolver planned for one image shape, one kernel and one boundary
-/// mode ("plan once, apply many"): it holds the padding geometry, the FFT
-/// plans and the kernel's transfer function, and is reused across channels
-/// and iterations.
+/// mode ("plan once, apply many"), reused across channels, methods and
+/// iterations. It holds the validated kernel and, per padding gap, the
+/// padding geometry, the FFT plans and the kernel's transfer function.
+///
+/// Padding: with [`Boundary::Reflect`] each axis gets the mirror and fade
+/// of [`crate::boundary`] plus a gap as wide as the solver's reach
+/// ([`crate::reach::solver_reach`]), so the far side of the FFT wrap is out
+/// of the filter's reach; [`crate::deblur`] runs exactly this path, so both
+/// give the same image. [`Boundary::Circular`] pads nothing.
 ///
 /// `T` is the working precision of the FFTs (`f32` by default; `f64` where
 /// the last digits matter). Inputs and outputs are `f32` planes.
 pub struct Deconvolver<T: Real = f32> {
-    geom: Geometry,
-    fft: Fft2<T>,
-    /// The kernel's transfer function on the padded grid.
-    tf: Spectrum<T>,
-    /// `4 sin^2(pi u / H)` per padded row frequency.
-    ly: Vec<T>,
-    /// `4 sin^2(pi v / W)` per half-spectrum column.
-    lx: Vec<T>,
-    kernel_radius: usize,
+    shape: (usize, usize),
+    kernel: Kernel,
+    boundary: Boundary,
+    /// Planned grids by padding gap.
+    grids: Mutex<Vec<(usize, Arc<Grid<T>>)>>,
+    /// Reaches of the solvers seen so far.
+    reaches: Mutex<Vec<(Solver, usize)>>,
 }
 
 impl<T: Real> Deconvolver<T> {
     /// Plans deconvolution of `shape = (height, width)` images by `kernel`.
     ///
-    /// The kernel is validated (see [`validate_kernel`]); a kernel that does
-    /// not sum to 1 must be normalised by the caller first.
+    /// # Errors
+    /// [`Error::Invalid`] naming `kernel` if it is larger than the image.
     pub fn new(shape: (usize, usize), kernel: &Kernel, boundary: Boundary) -> Result<Self> {
-        Self::with_min_gap(shape, kernel, boundary, 0)
-    }
-
-    /// Like [`Deconvolver::new`], with at least `min_gap` pixels of padding
-    /// per axis (for [`Boundary::Reflect`]).
-    pub fn with_min_gap(
-        shape: (usize, usize),
-        kernel: &Kernel,
-        boundary: Boundary,
-        min_gap: usize,
-    ) -> Result<Self> {
-        validate_kernel(kernel, shape)?;
-        let r = kernel.nrows() / 2;
-        let geom = Geometry::new(shape.0, shape.1, r, boundary, min_gap);
-        let fft = Fft2::new(geom.y.padded, geom.x.padded);
-        let tf = transfer_function(&fft, kernel.view());
-        let sym = |k: usize, n: usize| {
-            let s = (std::f64::consts::PI * k as f64 / n as f64).sin();
-            T::of64(4.0 * s * s)
-        };
-        let (ph, pw) = (fft.height(), fft.width());
-        let ly = (0..ph).map(|u| sym(u, ph)).collect();
-        let lx = (0..fft.half_width()).map(|v| sym(v, pw)).collect();
+        kernel.check_fits(shape)?;
         Ok(Deconvolver {
-            geom,
-            fft,
-            tf,
-            ly,
-            lx,
-            kernel_radius: r,
+            shape,
+            kernel: kernel.clone(),
+            boundary,
+            grids: Mutex::new(Vec::new()),
+            reaches: Mutex::new(Vec::new()),
         })
     }
 
     /// Image shape `(height, width)`.
     pub fn shape(&self) -> (usize, usize) {
-        (self.geom.y.n, self.geom.x.n)
+        self.shape
     }
 
-    /// Padded FFT shape `(height, width)`.
-    pub fn padded_shape(&self) -> (usize, usize) {
-        (self.fft.height(), self.fft.width())
+    /// The kernel.
+    pub fn kernel(&self) -> &Kernel {
+        &self.kernel
     }
 
-    /// The kernel radius `N / 2` in pixels.
-    pub fn kernel_radius(&self) -> usize {
-        self.kernel_radius
+    /// The boundary mode.
+    pub fn boundary(&self) -> Boundary {
+        self.boundary
+    }
+
+    /// The reach of `solver` for this kernel (computed once per solver).
+    pub fn reach(&self, solver: &Solver) -> usize {
+        let mut cache = self.reaches.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, r)) = cache.iter().find(|(s, _)| s == solver) {
+            return *r;
+        }
+        let r = solver_reach(&self.kernel, solver);
+        cache.push((solver.clone(), r));
+        r
+    }
+
+    /// The padding gap per axis that `solver` runs with.
+    fn gap(&self, solver: &Solver) -> usize {
+        match self.boundary {
+            Boundary::Circular => 0,
+            Boundary::Reflect => {
+                let (rp, fp) = pad_widths(self.kernel.radius());
+                self.reach(solver) + rp + fp
+            }
+        }
+    }
+
+    /// The grid with at least `gap` padding (planned once per gap).
+    fn grid(&self, gap: usize) -> Arc<Grid<T>> {
+        let mut grids = self.grids.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, g)) = grids.iter().find(|(g, _)| *g == gap) {
+            return g.clone();
+        }
+        let g = Arc::new(Grid::new(self.shape, &self.kernel, self.boundary, gap));
+        grids.push((gap, g.clone()));
+        g
+    }
+
+    /// Padded FFT shape `(height, width)` that `solver` runs on.
+    pub fn padded_shape(&self, solver: &Solver) -> (usize, usize) {
+        self.grid(self.gap(solver)).padded_shape()
     }
 
     fn check(&self, plane: &Plane) {
         assert_eq!(
             plane.dim(),
-            self.shape(),
+            self.shape,
             "plane shape differs from the planned shape"
         );
     }
 
-    /// The crop of the padded grid that is the image.
-    fn image_crop(&self) -> Crop {
-        Crop {
-            row0: self.geom.y.off,
-            col0: self.geom.x.off,
-            width: self.geom.x.n,
+    /// Deconvolves one channel with `method` (parameters fixed for this
+    /// plane by [`Method::solver`], the noise sigma estimated if the method
+    /// asks for it).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for out-of-range parameter values
+    /// ([`Method::validate`]) or a plane of another shape.
+    pub fn run(&self, plane: &Plane, method: &Method) -> Result<Plane> {
+        self.run_with(plane, method, &RunOptions::default())
+    }
+
+    /// [`Deconvolver::run`] with options.
+    ///
+    /// # Errors
+    /// As [`Deconvolver::run`].
+    pub fn run_with(&self, plane: &Plane, method: &Method, opts: &RunOptions) -> Result<Plane> {
+        method.validate()?;
+        if plane.dim() != self.shape {
+            return Err(Error::invalid(
+                "image",
+                format!(
+                    "is {} x {}, the deconvolver was planned for {} x {}",
+                    plane.nrows(),
+                    plane.ncols(),
+                    self.shape.0,
+                    self.shape.1
+                ),
+            ));
         }
+        let sigma = method.sigma_for(plane);
+        let solver = method.solver(plane, &self.kernel, sigma);
+        Ok(self.solve(plane, &solver, opts))
     }
 
-    /// The whole padded grid.
-    fn full_crop(&self) -> Crop {
-        Crop {
-            row0: 0,
-            col0: 0,
-            width: self.fft.width(),
-        }
-    }
-
-    /// The padded plane itself (`padded_shape`, row-major, working precision).
-    fn padded(&self, plane: &Plane, fill: f32) -> Vec<T> {
-        let data = plane.as_standard_layout();
-        let data = data.as_slice().expect("standard layout");
-        let w = self.fft.width();
-        let mut out = vec![T::zero(); self.fft.height() * w];
-        out.par_chunks_mut(w)
-            .enumerate()
-            .for_each(|(q, row)| self.geom.fill_row(data, fill, q, row));
-        out
-    }
-
-    fn crop(&self, padded: &[T]) -> Plane {
-        let (h, w) = self.shape();
-        let (oy, ox, pw) = (self.geom.y.off, self.geom.x.off, self.fft.width());
-        Array2::from_shape_fn((h, w), |(i, j)| padded[(i + oy) * pw + j + ox].to_f32())
-    }
-
-    /// Filters the padded plane by `f(first_column, block)` in the Fourier
-    /// domain and crops the result to the image.
-    fn filter_plane(
-        &self,
-        plane: &Plane,
-        fill: f32,
-        f: impl Fn(usize, &mut [Complex<T>]) + Sync,
-    ) -> Plane {
+    /// Runs `solver` (every parameter fixed) on one channel.
+    ///
+    /// # Panics
+    /// If `plane` is not of the planned shape.
+    pub fn solve(&self, plane: &Plane, solver: &Solver, opts: &RunOptions) -> Plane {
         self.check(plane);
-        let data = plane.as_standard_layout();
-        let data = data.as_slice().expect("standard layout");
-        let (h, w) = self.shape();
-        let mut out = vec![0f32; h * w];
-        let mut spec = self.fft.spectrum();
-        self.fft.filter(
-            |q, row| self.geom.fill_row(data, fill, q, row),
-            f,
-            &mut spec,
-            self.image_crop(),
-            &mut out,
-            |v| v.to_f32(),
-        );
-        Array2::from_shape_vec((h, w), out).expect("shape")
+        let grid = self.grid(self.gap(solver));
+        let fill = opts.fill.unwrap_or_else(|| mean(plane) as f32);
+        let none = |_: usize, _: usize| {};
+        let progress = opts.progress.unwrap_or(&none);
+        match solver {
+            Solver::Wiener(nsr) => grid.wiener(plane, *nsr, fill),
+            Solver::Sparse(p) => grid.sparse_prior(plane, p, fill, progress),
+            Solver::RichardsonLucy(n) => grid.richardson_lucy(plane, *n, fill, progress),
+        }
     }
 
-    /// Block `[j0 h, (j0 + bw) h)` of the transfer function.
-    fn tf_block(&self, j0: usize, len: usize) -> &[Complex<T>] {
-        let h = self.fft.height();
-        &self.tf.as_slice()[j0 * h..j0 * h + len]
-    }
-
-    /// The fill constant of the padding: the plane's mean.
-    pub fn default_fill(plane: &Plane) -> f32 {
-        crate::mean(plane) as f32
-    }
-
-    /// Blurs `plane` with the kernel on the padded grid (circularly for
-    /// [`Boundary::Circular`]) and crops: the forward model.
-    pub fn blur(&self, plane: &Plane) -> Plane {
-        self.filter_plane(plane, Self::default_fill(plane), |j0, data| {
-            let hb = self.tf_block(j0, data.len());
-            for (d, &k) in data.iter_mut().zip(hb) {
-                *d *= k;
-            }
-        })
-    }
-
-    /// Wiener deconvolution: `X(w) = conj(H) Y / (|H|^2 + NSR(w))` of the
-    /// padded plane, cropped. The padding's fill constant is the plane mean.
+    /// Wiener deconvolution `X = conj(H) Y / (|H|^2 + NSR)`: [`Deconvolver::solve`]
+    /// with [`Solver::Wiener`] and default options.
+    ///
+    /// # Panics
+    /// If `plane` is not of the planned shape.
     pub fn wiener(&self, plane: &Plane, nsr: Nsr) -> Plane {
-        self.wiener_with_fill(plane, nsr, Self::default_fill(plane))
+        self.solve(plane, &Solver::Wiener(nsr), &RunOptions::default())
     }
 
-    /// `conj(H) / (|H|^2 + NSR)` at vertical frequency `u` for transfer value
-    /// `k` and horizontal symbol `lx`; 0 where the denominator vanishes.
-    #[inline]
-    fn wiener_gain(&self, k: Complex<T>, u: usize, lx: T, nsr: Nsr) -> Complex<T> {
-        let reg = match nsr {
-            Nsr::Constant(c) => T::of64(c),
-            Nsr::Laplacian(l0) => T::of64(l0) * (self.ly[u] + lx),
-        };
-        let den = k.norm_sqr() + reg;
-        if den > T::zero() {
-            k.conj() / den
-        } else {
-            Complex::new(T::zero(), T::zero())
-        }
-    }
-
-    /// [`Deconvolver::wiener`] with an explicit padding fill constant (tiles
-    /// use the whole image's mean).
-    pub fn wiener_with_fill(&self, plane: &Plane, nsr: Nsr, fill: f32) -> Plane {
-        let h = self.fft.height();
-        self.filter_plane(plane, fill, |j0, data| {
-            let hb = self.tf_block(j0, data.len());
-            for (b, (col, kcol)) in data.chunks_exact_mut(h).zip(hb.chunks_exact(h)).enumerate() {
-                let lx = self.lx[j0 + b];
-                for (u, (d, &k)) in col.iter_mut().zip(kcol).enumerate() {
-                    *d *= self.wiener_gain(k, u, lx, nsr);
-                }
-            }
-        })
-    }
-
-    /// Richardson-Lucy deconvolution (Richardson 1972, Lucy 1974):
-    /// `x <- x * (k^T * (y / (k * x)))`, starting from `x = y`, on the padded
-    /// grid; values are floored at `1e-6` to keep the ratio finite.
-    pub fn richardson_lucy(
-        &self,
-        plane: &Plane,
-        iterations: usize,
-        fill: f32,
-        progress: &(dyn Fn(usize, usize) + Sync),
-    ) -> Plane {
-        self.check(plane);
-        let eps = T::of64(1e-6);
-        let y: Vec<T> = self
-            .padded(plane, fill)
-            .into_iter()
-            .map(|v| v.max(eps))
-            .collect();
-        let mut x = y.clone();
-        let mut tmp = vec![T::zero(); x.len()];
-        let mut ratio = vec![T::zero(); x.len()];
-        let mut spec = self.fft.spectrum();
-        for it in 0..iterations {
-            self.convolve_padded(&x, &mut tmp, &mut spec, false);
-            ratio
-                .par_iter_mut()
-                .zip(&tmp)
-                .zip(&y)
-                .for_each(|((r, &t), &yv)| *r = yv / t.max(eps));
-            self.convolve_padded(&ratio, &mut tmp, &mut spec, true);
-            x.par_iter_mut()
-                .zip(&tmp)
-                .for_each(|(xv, &c)| *xv = (*xv * c).max(eps));
-            progress(it + 1, iterations);
-        }
-        self.crop(&x)
-    }
-
-    /// `out = k * x` (or the adjoint, correlation, if `adjoint`) on the padded grid.
-    fn convolve_padded(&self, x: &[T], out: &mut [T], spec: &mut Spectrum<T>, adjoint: bool) {
-        let w = self.fft.width();
-        self.fft.filter(
-            |q, row| row.copy_from_slice(&x[q * w..(q + 1) * w]),
-            |j0, data| {
-                let hb = self.tf_block(j0, data.len());
-                for (d, &k) in data.iter_mut().zip(hb) {
-                    *d *= if adjoint { k.conj() } else { k };
-                }
-            },
-            spec,
-            self.full_crop(),
-            out,
-            |v| v,
-        );
-    }
-
-    /// `conj(H) Y` of the padded array `y`, into `hty`.
-    fn spectral_data_term(&self, y: &[T], hty: &mut Spectrum<T>) {
-        self.fft.forward_slice(y, hty);
-        let h = self.fft.height();
-        hty.par_columns_mut(|v, col| {
-            for (d, k) in col.iter_mut().zip(&self.tf.as_slice()[v * h..(v + 1) * h]) {
-                *d *= k.conj();
-            }
-        });
-    }
-
-    /// Non-blind deconvolution with a sparse gradient prior (Krishnan and
-    /// Fergus 2009, "Fast image deconvolution using hyper-Laplacian priors"):
-    /// minimises `lambda/2 ||k * x - y||^2 + sum |Dx x|^alpha + |Dy x|^alpha`
-    /// by half-quadratic splitting with continuation on `beta`:
+    /// Blurs `plane` with the kernel (the forward model) on the padded grid
+    /// of the mirror and fade alone (circularly for [`Boundary::Circular`]),
+    /// the padding filled with the plane's mean, and crops.
     ///
-    /// - w-step, per pixel: `w = argmin |w|^alpha + beta/2 (w - v)^2`, `v` the
-    ///   forward difference (generalised shrinkage, see [`Shrink`]);
-    /// - x-step, in the Fourier domain:
-    ///   `X = (conj(H) Y + (beta/lambda) (conj(Dx) Wx + conj(Dy) Wy)) / (|H|^2 + (beta/lambda) L)`.
-    ///
-    /// Differences are circular on the padded grid; `alpha = 1` is
-    /// anisotropic total variation. With padding ([`Boundary::Reflect`]),
-    /// the padded pixels' observations are re-predicted as `k * x` after
-    /// every x-step, so only the frame's pixels constrain the solution.
-    pub fn sparse_prior(
-        &self,
-        plane: &Plane,
-        p: &SparseParams,
-        fill: f32,
-        progress: &(dyn Fn(usize, usize) + Sync),
-    ) -> Plane {
+    /// # Panics
+    /// If `plane` is not of the planned shape.
+    pub fn blur(&self, plane: &Plane) -> Plane {
         self.check(plane);
-        let (h, w) = (self.fft.height(), self.fft.width());
-        let y = self.padded(plane, fill);
-        // conj(H) Y, column-major.
-        let mut hty = self.fft.spectrum();
-        self.spectral_data_term(&y, &mut hty);
-        let h2: Vec<T> = self.tf.as_slice().iter().map(|k| k.norm_sqr()).collect();
-        let mut spec = self.fft.spectrum();
-        let mut y = y;
-        let mut x = y.clone();
-        let mut kx = vec![T::zero(); h * w];
-        let mut wx = vec![T::zero(); h * w];
-        let mut wy = vec![T::zero(); h * w];
-        // Pixels outside the frame are unobserved: after each x-step their
-        // "observations" are replaced by the model's prediction k * x, so
-        // that only the frame's pixels constrain x (the masked data term of
-        // an image with unknown surroundings, reached by alternation).
-        let masked = self.geom.y.padded > self.geom.y.n || self.geom.x.padded > self.geom.x.n;
-        let (oy, ox, ih, iw) = (
-            self.geom.y.off,
-            self.geom.x.off,
-            self.geom.y.n,
-            self.geom.x.n,
-        );
-        let betas = p.betas();
-        let total = betas.len() * p.inner_iterations;
-        let mut done = 0;
-        for &beta in &betas {
-            let shrink = Shrink::new(p.alpha, 1.0 / beta);
-            let kappa = T::of64(beta / p.lambda);
-            for _ in 0..p.inner_iterations {
-                // w-step
-                wx.par_chunks_mut(w)
-                    .zip(wy.par_chunks_mut(w))
-                    .enumerate()
-                    .for_each(|(i, (rx, ry))| {
-                        let row = &x[i * w..(i + 1) * w];
-                        let below = &x[((i + 1) % h) * w..((i + 1) % h + 1) * w];
-                        for j in 0..w {
-                            let right = row[if j + 1 == w { 0 } else { j + 1 }];
-                            rx[j] = T::of64(shrink.apply((right - row[j]).to_f64()));
-                            ry[j] = T::of64(shrink.apply((below[j] - row[j]).to_f64()));
-                        }
-                    });
-                // x-step: FFT of Dx^T wx + Dy^T wy, combine, inverse.
-                let (hty_s, ly, lx) = (hty.as_slice(), &self.ly, &self.lx);
-                self.fft.filter(
-                    |i, row| {
-                        let rx = &wx[i * w..(i + 1) * w];
-                        let up = (i + h - 1) % h;
-                        let ry = &wy[i * w..(i + 1) * w];
-                        let ryu = &wy[up * w..(up + 1) * w];
-                        for j in 0..w {
-                            let left = rx[if j == 0 { w - 1 } else { j - 1 }];
-                            row[j] = left - rx[j] + ryu[j] - ry[j];
-                        }
-                    },
-                    |j0, data| {
-                        let a = &hty_s[j0 * h..j0 * h + data.len()];
-                        let b2 = &h2[j0 * h..j0 * h + data.len()];
-                        for (b, col) in data.chunks_exact_mut(h).enumerate() {
-                            let lxv = lx[j0 + b];
-                            for (u, d) in col.iter_mut().enumerate() {
-                                let k = b * h + u;
-                                let den = b2[k] + kappa * (ly[u] + lxv);
-                                *d = if den > T::zero() {
-                                    (a[k] + *d * kappa) / den
-                                } else {
-                                    a[k]
-                                };
-                            }
-                        }
-                    },
-                    &mut spec,
-                    self.full_crop(),
-                    &mut x,
-                    |v| v,
-                );
-                done += 1;
-                if masked && done < total {
-                    self.convolve_padded(&x, &mut kx, &mut spec, false);
-                    y.par_chunks_mut(w)
-                        .zip(kx.par_chunks(w))
-                        .enumerate()
-                        .for_each(|(i, (yr, kr))| {
-                            if i >= oy && i < oy + ih {
-                                yr[..ox].copy_from_slice(&kr[..ox]);
-                                yr[ox + iw..].copy_from_slice(&kr[ox + iw..]);
-                            } else {
-                                yr.copy_from_slice(kr);
-                            }
-                        });
-                    self.spectral_data_term(&y, &mut hty);
-                }
-                progress(done, total);
-            }
-        }
-        self.crop(&x)
-    }
-
-    /// The Wiener filter's impulse response on the padded grid (row-major,
-    /// origin at index 0): the inverse FFT of `conj(H) / (|H|^2 + NSR)`.
-    pub fn impulse_response(&self, nsr: Nsr) -> Vec<T> {
-        let h = self.fft.height();
-        let mut spec = self.fft.spectrum();
-        let tf = self.tf.as_slice();
-        spec.par_columns_mut(|v, col| {
-            let lx = self.lx[v];
-            for (u, d) in col.iter_mut().enumerate() {
-                *d = self.wiener_gain(tf[v * h + u], u, lx, nsr);
-            }
-        });
-        let mut out = vec![T::zero(); h * self.fft.width()];
-        self.fft.inverse(&mut spec, &mut out);
-        out
+        self.grid(0).blur(plane, mean(plane) as f32)
     }
 }

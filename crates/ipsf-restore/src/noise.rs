@@ -1,4 +1,5 @@
-//! Noise estimation from the finest wavelet scale.
+//! Noise estimation: white Gaussian noise from Immerkaer's second-difference
+//! mask on the flattest pixels.
 
 use ipsf_core::Plane;
 

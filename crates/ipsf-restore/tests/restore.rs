@@ -5,11 +5,14 @@ mod common;
 use common::*;
 use ipsf_core::{Image, Plane};
 use ipsf_restore::{
-    Boundary, DeblurOptions, Deconvolver, Method, Noise, Nsr, deblur, estimate_noise_sigma,
-    filter_reach, normalize_kernel, validate_kernel,
+    Boundary, DeblurOptions, Deconvolver, Kernel, Method, Noise, Nsr, RunOptions, Solver,
+    WienerNsr, deblur, estimate_noise_sigma, filter_reach,
 };
 
-fn no_progress(_: usize, _: usize) {}
+/// A test kernel array as a validated [`Kernel`].
+fn kern(a: ndarray::Array2<f64>) -> Kernel {
+    Kernel::new(a).expect("test kernels are valid")
+}
 
 fn max_abs_diff(a: &Plane, b: &Plane) -> f64 {
     a.iter()
@@ -24,7 +27,7 @@ fn max_abs_diff(a: &Plane, b: &Plane) -> f64 {
 fn fft_blur_matches_direct_circular_convolution() {
     let x = dead_leaves(45, 3);
     for k in [asymmetric_kernel(), ipsf_kernel(3.0)] {
-        let d = Deconvolver::<f32>::new(x.dim(), &k, Boundary::Circular).unwrap();
+        let d = Deconvolver::<f32>::new(x.dim(), &kern(k.clone()), Boundary::Circular).unwrap();
         let got = d.blur(&x);
         let want = convolve_circular(&x, &k);
         assert!(
@@ -44,7 +47,7 @@ fn wiener_with_vanishing_nsr_inverts_circular_blur() {
         (ipsf_kernel(2.0), text_like(70, 6)),
     ] {
         let y = convolve_circular(&x, &k);
-        let d = Deconvolver::<f64>::new(x.dim(), &k, Boundary::Circular).unwrap();
+        let d = Deconvolver::<f64>::new(x.dim(), &kern(k), Boundary::Circular).unwrap();
         let back = d.wiener(&y, Nsr::Constant(1e-12));
         let e = max_abs_diff(&back, &x);
         assert!(e < 1e-6, "max error {e}");
@@ -58,10 +61,10 @@ fn richardson_lucy_conserves_flux_and_sharpens() {
     let x = dead_leaves(64, 8);
     let k = ipsf_kernel(3.0);
     let y = convolve_circular(&x, &k);
-    let d = Deconvolver::<f64>::new(x.dim(), &k, Boundary::Circular).unwrap();
-    let fill = ipsf_restore::mean(&y) as f32;
-    let r10 = d.richardson_lucy(&y, 10, fill, &no_progress);
-    let r40 = d.richardson_lucy(&y, 40, fill, &no_progress);
+    let d = Deconvolver::<f64>::new(x.dim(), &kern(k), Boundary::Circular).unwrap();
+    let opts = RunOptions::default();
+    let r10 = d.solve(&y, &Solver::RichardsonLucy(10), &opts);
+    let r40 = d.solve(&y, &Solver::RichardsonLucy(40), &opts);
     let (sy, s40) = (y.sum() as f64, r40.sum() as f64);
     assert!((sy - s40).abs() / sy < 1e-5, "{sy} vs {s40}");
     let (p0, p10, p40) = (psnr(&y, &x), psnr(&r10, &x), psnr(&r40, &x));
@@ -114,19 +117,24 @@ fn no_ringing_at_the_frame_edge() {
         let truth = crop(sharp, r);
         let y = add_noise(&convolve_valid(sharp, &k), sigma, 11 + i as u64);
         let img = Image::gray(y);
-        for method in [Method::Wiener, Method::HyperLaplacian] {
+        let noise = Noise::Sigma(sigma);
+        for method in [
+            Method::Wiener {
+                nsr: WienerNsr::FromNoise(noise),
+            },
+            Method::HyperLaplacian { noise },
+        ] {
             let opts = DeblurOptions {
                 method,
-                noise: Noise::Sigma(sigma),
                 ..Default::default()
             };
-            let (out, _) = deblur(&img, &k, &opts, &no_progress).unwrap();
+            let (out, _) = deblur(&img, &kern(k.clone()), &opts).unwrap();
             let b = band_psnr(&out.planes()[0], &truth, r);
             let circ = DeblurOptions {
                 boundary: Boundary::Circular,
                 ..opts
             };
-            let (out, _) = deblur(&img, &k, &circ, &no_progress).unwrap();
+            let (out, _) = deblur(&img, &kern(k.clone()), &circ).unwrap();
             let c = band_psnr(&out.planes()[0], &truth, r);
             eprintln!(
                 "{method:?} image {i}: worst band {:.2} dB, interior {:.2} dB; circular: {:.2}, {:.2}",
@@ -166,7 +174,7 @@ fn default_method_beats_best_wiener_on_focus_sweep_captures() {
     for (i, sharp) in sharps.iter().enumerate() {
         let truth = crop(sharp, r);
         let y = add_noise(&convolve_valid(sharp, &k), sigma, 100 + i as u64);
-        let d = Deconvolver::<f32>::new(y.dim(), &k, Boundary::Reflect).unwrap();
+        let d = Deconvolver::<f32>::new(y.dim(), &kern(k.clone()), Boundary::Reflect).unwrap();
         let best_wiener = (0..30)
             .map(|e| 10f64.powf(-5.0 + 0.15 * e as f64))
             .map(|nsr| psnr(&d.wiener(&y, Nsr::Constant(nsr)), &truth))
@@ -174,17 +182,17 @@ fn default_method_beats_best_wiener_on_focus_sweep_captures() {
         let img = Image::gray(y.clone());
         let (sigma_wiener, _) = deblur(
             &img,
-            &k,
+            &kern(k.clone()),
             &DeblurOptions {
-                method: Method::Wiener,
-                noise: Noise::Sigma(sigma),
+                method: Method::Wiener {
+                    nsr: WienerNsr::FromNoise(Noise::Sigma(sigma)),
+                },
                 ..Default::default()
             },
-            &no_progress,
         )
         .unwrap();
         let p_sw = psnr(&sigma_wiener.planes()[0], &truth);
-        let (def, rep) = deblur(&img, &k, &DeblurOptions::default(), &no_progress).unwrap();
+        let (def, rep) = deblur(&img, &kern(k.clone()), &DeblurOptions::default()).unwrap();
         assert!(rep.estimated);
         let p_def = psnr(&def.planes()[0], &truth);
         eprintln!(
@@ -236,14 +244,16 @@ fn parallel_equals_serial() {
     let k = ipsf_kernel(4.0);
     let y = add_noise(&convolve_circular(&dead_leaves(120, 51), &k), 0.01, 52);
     let img = Image::from_planes(vec![y.clone(), y.mapv(|v| 1.0 - v)]);
+    let k = kern(k);
     for method in [
-        Method::Wiener,
-        Method::HyperLaplacian,
-        Method::RichardsonLucy,
+        Method::Wiener {
+            nsr: WienerNsr::FromNoise(Noise::Estimate),
+        },
+        Method::default(),
+        Method::RichardsonLucy { iterations: 5 },
     ] {
         let opts = DeblurOptions {
             method,
-            iterations: 5,
             ..Default::default()
         };
         let run = |threads| {
@@ -251,7 +261,7 @@ fn parallel_equals_serial() {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| deblur(&img, &k, &opts, &no_progress).unwrap().0)
+                .install(|| deblur(&img, &k, &opts).unwrap().0)
         };
         assert_eq!(run(1), run(4), "{method:?}");
     }
@@ -267,16 +277,26 @@ fn tiled_equals_untiled() {
     let sharp = dead_leaves(230, 61);
     let y = add_noise(&convolve_valid(&sharp, &k), 0.01, 62);
     let img = Image::gray(y);
-    for (method, noise, tol) in [
-        (Method::Wiener, Noise::Nsr(1e-2), 1e-5),
-        (Method::Wiener, Noise::Sigma(0.01), 1e-5),
-        (Method::RichardsonLucy, Noise::Estimate, 1e-5),
-        (Method::HyperLaplacian, Noise::Sigma(0.01), 1e-3),
+    let k = kern(k);
+    let sigma = Noise::Sigma(0.01);
+    for (method, tol) in [
+        (
+            Method::Wiener {
+                nsr: WienerNsr::Constant(1e-2),
+            },
+            1e-5,
+        ),
+        (
+            Method::Wiener {
+                nsr: WienerNsr::FromNoise(sigma),
+            },
+            1e-5,
+        ),
+        (Method::RichardsonLucy { iterations: 4 }, 1e-5),
+        (Method::HyperLaplacian { noise: sigma }, 1e-3),
     ] {
         let whole = DeblurOptions {
             method,
-            noise,
-            iterations: 4,
             ..Default::default()
         };
         let tiled = DeblurOptions {
@@ -284,13 +304,13 @@ fn tiled_equals_untiled() {
             tile_core: 48,
             ..whole.clone()
         };
-        let (a, ra) = deblur(&img, &k, &whole, &no_progress).unwrap();
-        let (b, rb) = deblur(&img, &k, &tiled, &no_progress).unwrap();
+        let (a, ra) = deblur(&img, &k, &whole).unwrap();
+        let (b, rb) = deblur(&img, &k, &tiled).unwrap();
         assert_eq!(ra.tiles, 1);
         assert!(rb.tiles >= 4, "{}", rb.tiles);
         let e = max_abs_diff(&a.planes()[0], &b.planes()[0]);
         eprintln!(
-            "{method:?} {noise:?}: reach {} px, {} tiles, max diff {e:e}",
+            "{method:?}: reach {} px, {} tiles, max diff {e:e}",
             rb.reach_px, rb.tiles
         );
         assert!(e < tol, "{method:?}: tiled differs by {e}");
@@ -302,12 +322,12 @@ fn tiled_equals_untiled() {
 #[test]
 fn data_beyond_the_filter_reach_does_not_matter() {
     use rand::{Rng, SeedableRng};
-    let k = ipsf_kernel(4.0);
+    let k = kern(ipsf_kernel(4.0));
     let n = 160;
     let c = n / 2;
     for nsr in [Nsr::Constant(1e-2), Nsr::Laplacian(1e-3)] {
-        let reach = filter_reach(&k, nsr, 1e-6).unwrap();
-        assert!(reach >= k.nrows() / 2 && 2 * reach + 1 < n, "{reach}");
+        let reach = filter_reach(&k, nsr, 1e-6);
+        assert!(reach >= k.radius() && 2 * reach + 1 < n, "{reach}");
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(71);
         let a = Plane::from_shape_fn((n, n), |_| rng.random::<f32>());
         let b = Plane::from_shape_fn((n, n), |(i, j)| {
@@ -334,42 +354,89 @@ fn data_beyond_the_filter_reach_does_not_matter() {
 fn bad_kernels_and_parameters_are_rejected() {
     let shape = (20, 20);
     let even = ndarray::Array2::<f64>::from_elem((4, 4), 1.0 / 16.0);
+    let msg = |r: ipsf_core::Result<Kernel>| r.unwrap_err().to_string();
+    assert!(msg(Kernel::new(even)).contains("odd square"));
+    let big = kern(ndarray::Array2::<f64>::from_elem((21, 21), 1.0 / 441.0));
+    let too_big = Deconvolver::<f32>::new(shape, &big, Boundary::Reflect);
     assert!(
-        validate_kernel(&even, shape)
-            .unwrap_err()
-            .to_string()
-            .contains("odd square")
-    );
-    let big = ndarray::Array2::<f64>::from_elem((21, 21), 1.0 / 441.0);
-    assert!(
-        validate_kernel(&big, shape)
-            .unwrap_err()
+        too_big
+            .err()
+            .expect("a kernel larger than the image is refused")
             .to_string()
             .contains("larger than the image")
     );
     let mut neg = gaussian_kernel(1.0, 5);
     neg[[0, 0]] = -0.1;
-    assert!(
-        validate_kernel(&neg, shape)
-            .unwrap_err()
-            .to_string()
-            .contains("non-negative")
-    );
+    assert!(msg(Kernel::new(neg)).contains("non-negative"));
     let mut nan = gaussian_kernel(1.0, 5);
     nan[[1, 1]] = f64::NAN;
-    assert!(validate_kernel(&nan, shape).is_err());
-    let mut twice = gaussian_kernel(1.0, 5) * 2.0;
-    assert!(validate_kernel(&twice, shape).is_err());
-    assert!((normalize_kernel(&mut twice, shape).unwrap() - 2.0).abs() < 1e-12);
-    assert!(validate_kernel(&twice, shape).is_ok());
+    assert!(Kernel::new(nan).is_err());
+    let twice = gaussian_kernel(1.0, 5) * 2.0;
+    assert!(Kernel::new(twice.clone()).is_err());
+    let (k, sum) = Kernel::normalized(twice).unwrap();
+    assert!((sum - 2.0).abs() < 1e-12);
+    assert!(Kernel::new(k.array().clone()).is_ok());
+    assert!(Kernel::normalized(gaussian_kernel(1.0, 5) * 0.0).is_err());
     let img = Image::gray(Plane::from_elem(shape, 0.5));
-    let k = gaussian_kernel(1.0, 5);
-    for noise in [Noise::Nsr(-1.0), Noise::Sigma(f64::NAN), Noise::Sigma(-0.1)] {
+    for method in [
+        Method::Wiener {
+            nsr: WienerNsr::Constant(-1.0),
+        },
+        Method::Wiener {
+            nsr: WienerNsr::FromNoise(Noise::Sigma(f64::NAN)),
+        },
+        Method::HyperLaplacian {
+            noise: Noise::Sigma(-0.1),
+        },
+        Method::RichardsonLucy { iterations: 0 },
+    ] {
         let o = DeblurOptions {
-            method: Method::Wiener,
-            noise,
+            method,
             ..Default::default()
         };
-        assert!(deblur(&img, &k, &o, &no_progress).is_err());
+        assert!(deblur(&img, &k, &o).is_err(), "{method:?}");
+        let d = Deconvolver::<f32>::new(shape, &k, Boundary::Reflect).unwrap();
+        assert!(d.run(&img.planes()[0], &method).is_err(), "{method:?}");
+    }
+}
+
+/// The planned path and `deblur` give identical images (bit for bit), for
+/// every method, grey and colour, both boundaries.
+#[test]
+fn planned_deconvolver_and_deblur_agree() {
+    let k = kern(ipsf_kernel(3.0));
+    let sharp = dead_leaves(90, 81);
+    let y = add_noise(&convolve_valid(&sharp, k.array()), 0.01, 82);
+    let img = Image::from_planes(vec![y.clone(), y.mapv(|v| 0.8 * v + 0.1)]);
+    for boundary in [Boundary::Reflect, Boundary::Circular] {
+        let d = Deconvolver::<f32>::new(y.dim(), &k, boundary).unwrap();
+        for method in [
+            Method::Wiener {
+                nsr: WienerNsr::Constant(1e-2),
+            },
+            Method::Wiener {
+                nsr: WienerNsr::FromNoise(Noise::Estimate),
+            },
+            Method::default(),
+            Method::Tv {
+                noise: Noise::Sigma(0.01),
+            },
+            Method::RichardsonLucy { iterations: 3 },
+        ] {
+            let opts = DeblurOptions {
+                method,
+                boundary,
+                ..Default::default()
+            };
+            let (whole, _) = deblur(&img, &k, &opts).unwrap();
+            for (c, plane) in img.planes().iter().enumerate() {
+                let planned = d.run(plane, &method).unwrap();
+                assert_eq!(
+                    planned,
+                    whole.planes()[c],
+                    "{boundary:?} {method:?} channel {c}"
+                );
+            }
+        }
     }
 }

@@ -1,0 +1,390 @@
+//! One padded FFT grid of the deconvolver: padding geometry, FFT plans, the
+//! kernel's transfer function, and the solvers that run on it.
+
+use ipsf_core::Plane;
+use ipsf_core::fft::{Crop, Fft2, Real, Spectrum, transfer_function};
+use ndarray::Array2;
+use rayon::prelude::*;
+use rustfft::num_complex::Complex;
+
+use crate::boundary::{Boundary, Geometry};
+use crate::kernel::Kernel;
+use crate::nsr::Nsr;
+use crate::sparse::{Shrink, SparseParams};
+
+/// One padded grid for one image shape, kernel, boundary mode and gap:
+/// the padding geometry, the FFT plans and the kernel's transfer function.
+///
+/// `T` is the working precision of the FFTs. Inputs and outputs are `f32`
+/// planes.
+pub(crate) struct Grid<T: Real> {
+    geom: Geometry,
+    fft: Fft2<T>,
+    /// The kernel's transfer function on the padded grid.
+    tf: Spectrum<T>,
+    /// `4 sin^2(pi u / H)` per padded row frequency.
+    ly: Vec<T>,
+    /// `4 sin^2(pi v / W)` per half-spectrum column.
+    lx: Vec<T>,
+}
+
+impl<T: Real> Grid<T> {
+    /// The grid for `shape = (height, width)` images, with at least
+    /// `min_gap` pixels of padding per axis (for [`Boundary::Reflect`]).
+    pub(crate) fn new(
+        shape: (usize, usize),
+        kernel: &Kernel,
+        boundary: Boundary,
+        min_gap: usize,
+    ) -> Self {
+        let r = kernel.radius();
+        let geom = Geometry::new(shape.0, shape.1, r, boundary, min_gap);
+        let fft = Fft2::new(geom.y.padded, geom.x.padded);
+        let tf = transfer_function(&fft, kernel.array().view());
+        let sym = |k: usize, n: usize| {
+            let s = (std::f64::consts::PI * k as f64 / n as f64).sin();
+            T::of64(4.0 * s * s)
+        };
+        let (ph, pw) = (fft.height(), fft.width());
+        let ly = (0..ph).map(|u| sym(u, ph)).collect();
+        let lx = (0..fft.half_width()).map(|v| sym(v, pw)).collect();
+        Grid {
+            geom,
+            fft,
+            tf,
+            ly,
+            lx,
+        }
+    }
+
+    /// Image shape `(height, width)`.
+    pub(crate) fn shape(&self) -> (usize, usize) {
+        (self.geom.y.n, self.geom.x.n)
+    }
+
+    /// Padded FFT shape `(height, width)`.
+    pub(crate) fn padded_shape(&self) -> (usize, usize) {
+        (self.fft.height(), self.fft.width())
+    }
+
+    fn check(&self, plane: &Plane) {
+        assert_eq!(
+            plane.dim(),
+            self.shape(),
+            "plane shape differs from the planned shape"
+        );
+    }
+
+    /// The crop of the padded grid that is the image.
+    fn image_crop(&self) -> Crop {
+        Crop {
+            row0: self.geom.y.off,
+            col0: self.geom.x.off,
+            width: self.geom.x.n,
+        }
+    }
+
+    /// The whole padded grid.
+    fn full_crop(&self) -> Crop {
+        Crop {
+            row0: 0,
+            col0: 0,
+            width: self.fft.width(),
+        }
+    }
+
+    /// The padded plane itself (`padded_shape`, row-major, working precision).
+    fn padded(&self, plane: &Plane, fill: f32) -> Vec<T> {
+        let data = plane.as_standard_layout();
+        let data = data.as_slice().expect("standard layout");
+        let w = self.fft.width();
+        let mut out = vec![T::zero(); self.fft.height() * w];
+        out.par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(q, row)| self.geom.fill_row(data, fill, q, row));
+        out
+    }
+
+    fn crop(&self, padded: &[T]) -> Plane {
+        let (h, w) = self.shape();
+        let (oy, ox, pw) = (self.geom.y.off, self.geom.x.off, self.fft.width());
+        Array2::from_shape_fn((h, w), |(i, j)| padded[(i + oy) * pw + j + ox].to_f32())
+    }
+
+    /// Filters the padded plane by `f(first_column, block)` in the Fourier
+    /// domain and crops the result to the image.
+    fn filter_plane(
+        &self,
+        plane: &Plane,
+        fill: f32,
+        f: impl Fn(usize, &mut [Complex<T>]) + Sync,
+    ) -> Plane {
+        self.check(plane);
+        let data = plane.as_standard_layout();
+        let data = data.as_slice().expect("standard layout");
+        let (h, w) = self.shape();
+        let mut out = vec![0f32; h * w];
+        let mut spec = self.fft.spectrum();
+        self.fft.filter(
+            |q, row| self.geom.fill_row(data, fill, q, row),
+            f,
+            &mut spec,
+            self.image_crop(),
+            &mut out,
+            |v| v.to_f32(),
+        );
+        Array2::from_shape_vec((h, w), out).expect("shape")
+    }
+
+    /// Block `[j0 h, (j0 + bw) h)` of the transfer function.
+    fn tf_block(&self, j0: usize, len: usize) -> &[Complex<T>] {
+        let h = self.fft.height();
+        &self.tf.as_slice()[j0 * h..j0 * h + len]
+    }
+
+    /// Blurs `plane` with the kernel on the padded grid (circularly for
+    /// [`Boundary::Circular`]) and crops: the forward model.
+    pub(crate) fn blur(&self, plane: &Plane, fill: f32) -> Plane {
+        self.filter_plane(plane, fill, |j0, data| {
+            let hb = self.tf_block(j0, data.len());
+            for (d, &k) in data.iter_mut().zip(hb) {
+                *d *= k;
+            }
+        })
+    }
+
+    /// `conj(H) / (|H|^2 + NSR)` at vertical frequency `u` for transfer value
+    /// `k` and horizontal symbol `lx`; 0 where the denominator vanishes.
+    #[inline]
+    fn wiener_gain(&self, k: Complex<T>, u: usize, lx: T, nsr: Nsr) -> Complex<T> {
+        let reg = match nsr {
+            Nsr::Constant(c) => T::of64(c),
+            Nsr::Laplacian(l0) => T::of64(l0) * (self.ly[u] + lx),
+        };
+        let den = k.norm_sqr() + reg;
+        if den > T::zero() {
+            k.conj() / den
+        } else {
+            Complex::new(T::zero(), T::zero())
+        }
+    }
+
+    /// Wiener deconvolution: `X(w) = conj(H) Y / (|H|^2 + NSR(w))` of the
+    /// padded plane (fill constant `fill`), cropped.
+    pub(crate) fn wiener(&self, plane: &Plane, nsr: Nsr, fill: f32) -> Plane {
+        let h = self.fft.height();
+        self.filter_plane(plane, fill, |j0, data| {
+            let hb = self.tf_block(j0, data.len());
+            for (b, (col, kcol)) in data.chunks_exact_mut(h).zip(hb.chunks_exact(h)).enumerate() {
+                let lx = self.lx[j0 + b];
+                for (u, (d, &k)) in col.iter_mut().zip(kcol).enumerate() {
+                    *d *= self.wiener_gain(k, u, lx, nsr);
+                }
+            }
+        })
+    }
+
+    /// Richardson-Lucy deconvolution (Richardson 1972, Lucy 1974):
+    /// `x <- x * (k^T * (y / (k * x)))`, starting from `x = y`, on the padded
+    /// grid; values are floored at `1e-6` to keep the ratio finite.
+    pub(crate) fn richardson_lucy(
+        &self,
+        plane: &Plane,
+        iterations: usize,
+        fill: f32,
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) -> Plane {
+        self.check(plane);
+        let eps = T::of64(1e-6);
+        let y: Vec<T> = self
+            .padded(plane, fill)
+            .into_iter()
+            .map(|v| v.max(eps))
+            .collect();
+        let mut x = y.clone();
+        let mut tmp = vec![T::zero(); x.len()];
+        let mut ratio = vec![T::zero(); x.len()];
+        let mut spec = self.fft.spectrum();
+        for it in 0..iterations {
+            self.convolve_padded(&x, &mut tmp, &mut spec, false);
+            ratio
+                .par_iter_mut()
+                .zip(&tmp)
+                .zip(&y)
+                .for_each(|((r, &t), &yv)| *r = yv / t.max(eps));
+            self.convolve_padded(&ratio, &mut tmp, &mut spec, true);
+            x.par_iter_mut()
+                .zip(&tmp)
+                .for_each(|(xv, &c)| *xv = (*xv * c).max(eps));
+            progress(it + 1, iterations);
+        }
+        self.crop(&x)
+    }
+
+    /// `out = k * x` (or the adjoint, correlation, if `adjoint`) on the padded grid.
+    fn convolve_padded(&self, x: &[T], out: &mut [T], spec: &mut Spectrum<T>, adjoint: bool) {
+        let w = self.fft.width();
+        self.fft.filter(
+            |q, row| row.copy_from_slice(&x[q * w..(q + 1) * w]),
+            |j0, data| {
+                let hb = self.tf_block(j0, data.len());
+                for (d, &k) in data.iter_mut().zip(hb) {
+                    *d *= if adjoint { k.conj() } else { k };
+                }
+            },
+            spec,
+            self.full_crop(),
+            out,
+            |v| v,
+        );
+    }
+
+    /// `conj(H) Y` of the padded array `y`, into `hty`.
+    fn spectral_data_term(&self, y: &[T], hty: &mut Spectrum<T>) {
+        self.fft.forward_slice(y, hty);
+        let h = self.fft.height();
+        hty.par_columns_mut(|v, col| {
+            for (d, k) in col.iter_mut().zip(&self.tf.as_slice()[v * h..(v + 1) * h]) {
+                *d *= k.conj();
+            }
+        });
+    }
+
+    /// Non-blind deconvolution with a sparse gradient prior (Krishnan and
+    /// Fergus 2009, "Fast image deconvolution using hyper-Laplacian priors"):
+    /// minimises `lambda/2 ||k * x - y||^2 + sum |Dx x|^alpha + |Dy x|^alpha`
+    /// by half-quadratic splitting with continuation on `beta`:
+    ///
+    /// - w-step, per pixel: `w = argmin |w|^alpha + beta/2 (w - v)^2`, `v` the
+    ///   forward difference (generalised shrinkage, see [`Shrink`]);
+    /// - x-step, in the Fourier domain:
+    ///   `X = (conj(H) Y + (beta/lambda) (conj(Dx) Wx + conj(Dy) Wy)) / (|H|^2 + (beta/lambda) L)`.
+    ///
+    /// Differences are circular on the padded grid; `alpha = 1` is
+    /// anisotropic total variation. With padding ([`Boundary::Reflect`]),
+    /// the padded pixels' observations are re-predicted as `k * x` after
+    /// every x-step, so only the frame's pixels constrain the solution.
+    pub(crate) fn sparse_prior(
+        &self,
+        plane: &Plane,
+        p: &SparseParams,
+        fill: f32,
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) -> Plane {
+        self.check(plane);
+        let (h, w) = (self.fft.height(), self.fft.width());
+        let y = self.padded(plane, fill);
+        // conj(H) Y, column-major.
+        let mut hty = self.fft.spectrum();
+        self.spectral_data_term(&y, &mut hty);
+        let h2: Vec<T> = self.tf.as_slice().iter().map(|k| k.norm_sqr()).collect();
+        let mut spec = self.fft.spectrum();
+        let mut y = y;
+        let mut x = y.clone();
+        let mut kx = vec![T::zero(); h * w];
+        let mut wx = vec![T::zero(); h * w];
+        let mut wy = vec![T::zero(); h * w];
+        // Pixels outside the frame are unobserved: after each x-step their
+        // "observations" are replaced by the model's prediction k * x, so
+        // that only the frame's pixels constrain x (the masked data term of
+        // an image with unknown surroundings, reached by alternation).
+        let masked = self.geom.y.padded > self.geom.y.n || self.geom.x.padded > self.geom.x.n;
+        let (oy, ox, ih, iw) = (
+            self.geom.y.off,
+            self.geom.x.off,
+            self.geom.y.n,
+            self.geom.x.n,
+        );
+        let betas = p.betas();
+        let total = betas.len() * p.inner_iterations;
+        let mut done = 0;
+        for &beta in &betas {
+            let shrink = Shrink::new(p.alpha, 1.0 / beta);
+            let kappa = T::of64(beta / p.lambda);
+            for _ in 0..p.inner_iterations {
+                // w-step
+                wx.par_chunks_mut(w)
+                    .zip(wy.par_chunks_mut(w))
+                    .enumerate()
+                    .for_each(|(i, (rx, ry))| {
+                        let row = &x[i * w..(i + 1) * w];
+                        let below = &x[((i + 1) % h) * w..((i + 1) % h + 1) * w];
+                        for j in 0..w {
+                            let right = row[if j + 1 == w { 0 } else { j + 1 }];
+                            rx[j] = T::of64(shrink.apply((right - row[j]).to_f64()));
+                            ry[j] = T::of64(shrink.apply((below[j] - row[j]).to_f64()));
+                        }
+                    });
+                // x-step: FFT of Dx^T wx + Dy^T wy, combine, inverse.
+                let (hty_s, ly, lx) = (hty.as_slice(), &self.ly, &self.lx);
+                self.fft.filter(
+                    |i, row| {
+                        let rx = &wx[i * w..(i + 1) * w];
+                        let up = (i + h - 1) % h;
+                        let ry = &wy[i * w..(i + 1) * w];
+                        let ryu = &wy[up * w..(up + 1) * w];
+                        for j in 0..w {
+                            let left = rx[if j == 0 { w - 1 } else { j - 1 }];
+                            row[j] = left - rx[j] + ryu[j] - ry[j];
+                        }
+                    },
+                    |j0, data| {
+                        let a = &hty_s[j0 * h..j0 * h + data.len()];
+                        let b2 = &h2[j0 * h..j0 * h + data.len()];
+                        for (b, col) in data.chunks_exact_mut(h).enumerate() {
+                            let lxv = lx[j0 + b];
+                            for (u, d) in col.iter_mut().enumerate() {
+                                let k = b * h + u;
+                                let den = b2[k] + kappa * (ly[u] + lxv);
+                                *d = if den > T::zero() {
+                                    (a[k] + *d * kappa) / den
+                                } else {
+                                    a[k]
+                                };
+                            }
+                        }
+                    },
+                    &mut spec,
+                    self.full_crop(),
+                    &mut x,
+                    |v| v,
+                );
+                done += 1;
+                if masked && done < total {
+                    self.convolve_padded(&x, &mut kx, &mut spec, false);
+                    y.par_chunks_mut(w)
+                        .zip(kx.par_chunks(w))
+                        .enumerate()
+                        .for_each(|(i, (yr, kr))| {
+                            if i >= oy && i < oy + ih {
+                                yr[..ox].copy_from_slice(&kr[..ox]);
+                                yr[ox + iw..].copy_from_slice(&kr[ox + iw..]);
+                            } else {
+                                yr.copy_from_slice(kr);
+                            }
+                        });
+                    self.spectral_data_term(&y, &mut hty);
+                }
+                progress(done, total);
+            }
+        }
+        self.crop(&x)
+    }
+
+    /// The Wiener filter's impulse response on the padded grid (row-major,
+    /// origin at index 0): the inverse FFT of `conj(H) / (|H|^2 + NSR)`.
+    pub(crate) fn impulse_response(&self, nsr: Nsr) -> Vec<T> {
+        let h = self.fft.height();
+        let mut spec = self.fft.spectrum();
+        let tf = self.tf.as_slice();
+        spec.par_columns_mut(|v, col| {
+            let lx = self.lx[v];
+            for (u, d) in col.iter_mut().enumerate() {
+                *d = self.wiener_gain(tf[v * h + u], u, lx, nsr);
+            }
+        });
+        let mut out = vec![T::zero(); h * self.fft.width()];
+        self.fft.inverse(&mut spec, &mut out);
+        out
+    }
+}

@@ -1,0 +1,211 @@
+//! Deconvolution methods with their parameters inside, and the step that
+//! fixes every parameter for one channel.
+
+use ipsf_core::{Error, Plane, Result};
+
+use crate::kernel::Kernel;
+use crate::noise::estimate_noise_sigma;
+use crate::nsr::{Nsr, laplacian_nsr_from_sigma};
+use crate::sparse::SparseParams;
+
+/// What is known about the noise of an image.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum Noise {
+    /// The noise standard deviation on the `[0, 1]` scale (finite, `>= 0`).
+    Sigma(f64),
+    /// Estimate sigma per channel with [`estimate_noise_sigma`] (default).
+    #[default]
+    Estimate,
+}
+
+/// The noise-to-signal ratio of the Wiener filter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum WienerNsr {
+    /// A constant ratio (finite, `>= 0`).
+    Constant(f64),
+    /// The frequency-dependent [`Nsr::Laplacian`] ratio derived from the
+    /// noise level and the image's gradient energy
+    /// ([`laplacian_nsr_from_sigma`]).
+    FromNoise(Noise),
+}
+
+/// A deconvolution method and its parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Method {
+    /// Wiener filter, `X = conj(H) Y / (|H|^2 + NSR)`.
+    Wiener {
+        /// The noise-to-signal ratio.
+        nsr: WienerNsr,
+    },
+    /// Hyper-Laplacian gradient prior, `alpha = 2/3` (the default, with
+    /// [`Noise::Estimate`]).
+    HyperLaplacian {
+        /// The noise level that sets the data weight ([`SparseParams::for_noise`]).
+        noise: Noise,
+    },
+    /// Total variation (`alpha = 1`).
+    Tv {
+        /// The noise level that sets the data weight ([`SparseParams::for_noise`]).
+        noise: Noise,
+    },
+    /// Richardson-Lucy.
+    RichardsonLucy {
+        /// Iterations (`>= 1`).
+        iterations: usize,
+    },
+}
+
+impl Default for Method {
+    fn default() -> Self {
+        Method::HyperLaplacian {
+            noise: Noise::Estimate,
+        }
+    }
+}
+
+/// A method's name, without parameters (what `--method` names).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MethodKind {
+    /// [`Method::Wiener`].
+    Wiener,
+    /// [`Method::HyperLaplacian`] (default).
+    #[default]
+    HyperLaplacian,
+    /// [`Method::Tv`].
+    Tv,
+    /// [`Method::RichardsonLucy`].
+    RichardsonLucy,
+}
+
+impl MethodKind {
+    /// The method of this kind with noise knowledge `noise` (the Wiener
+    /// filter gets [`WienerNsr::FromNoise`]); Richardson-Lucy, which needs
+    /// no noise level, runs `iterations` iterations.
+    pub fn with_noise(self, noise: Noise, iterations: usize) -> Method {
+        match self {
+            MethodKind::Wiener => Method::Wiener {
+                nsr: WienerNsr::FromNoise(noise),
+            },
+            MethodKind::HyperLaplacian => Method::HyperLaplacian { noise },
+            MethodKind::Tv => Method::Tv { noise },
+            MethodKind::RichardsonLucy => Method::RichardsonLucy { iterations },
+        }
+    }
+}
+
+impl std::str::FromStr for MethodKind {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "wiener" => Ok(MethodKind::Wiener),
+            "hyper-laplacian" => Ok(MethodKind::HyperLaplacian),
+            "tv" => Ok(MethodKind::Tv),
+            "richardson-lucy" => Ok(MethodKind::RichardsonLucy),
+            _ => Err(format!(
+                "unknown method `{s}` (expected wiener, hyper-laplacian, tv or richardson-lucy)"
+            )),
+        }
+    }
+}
+
+impl Method {
+    /// The method's kind (name).
+    pub fn kind(&self) -> MethodKind {
+        match self {
+            Method::Wiener { .. } => MethodKind::Wiener,
+            Method::HyperLaplacian { .. } => MethodKind::HyperLaplacian,
+            Method::Tv { .. } => MethodKind::Tv,
+            Method::RichardsonLucy { .. } => MethodKind::RichardsonLucy,
+        }
+    }
+
+    /// The noise knowledge the method needs a sigma from, if any.
+    pub fn noise(&self) -> Option<Noise> {
+        match *self {
+            Method::Wiener {
+                nsr: WienerNsr::FromNoise(n),
+            }
+            | Method::HyperLaplacian { noise: n }
+            | Method::Tv { noise: n } => Some(n),
+            Method::Wiener {
+                nsr: WienerNsr::Constant(_),
+            }
+            | Method::RichardsonLucy { .. } => None,
+        }
+    }
+
+    /// Checks the parameter values (the combinations are valid by type).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming `nsr`, `noise-sigma` or `iterations`.
+    pub fn validate(&self) -> Result<()> {
+        match (*self, self.noise()) {
+            (
+                Method::Wiener {
+                    nsr: WienerNsr::Constant(c),
+                },
+                _,
+            ) if !(c.is_finite() && c >= 0.0) => Err(Error::invalid(
+                "nsr",
+                format!("must be finite and >= 0, got {c}"),
+            )),
+            (_, Some(Noise::Sigma(s))) if !(s.is_finite() && s >= 0.0) => Err(Error::invalid(
+                "noise-sigma",
+                format!("must be finite and >= 0, got {s}"),
+            )),
+            (Method::RichardsonLucy { iterations: 0 }, _) => {
+                Err(Error::invalid("iterations", "must be at least 1"))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The noise sigma of `plane` this method uses: given, estimated with
+    /// [`estimate_noise_sigma`], or `None` when it needs none.
+    pub fn sigma_for(&self, plane: &Plane) -> Option<f64> {
+        match self.noise()? {
+            Noise::Sigma(s) => Some(s),
+            Noise::Estimate => Some(estimate_noise_sigma(plane)),
+        }
+    }
+
+    /// Fixes every parameter for one channel `plane` whose noise sigma is
+    /// `sigma` (as [`Method::sigma_for`] gives it; ignored by methods that
+    /// need none).
+    ///
+    /// # Panics
+    /// If the method needs a sigma and `sigma` is `None`.
+    pub fn solver(&self, plane: &Plane, kernel: &Kernel, sigma: Option<f64>) -> Solver {
+        let need = || sigma.expect("the method needs a noise sigma");
+        match *self {
+            Method::Wiener {
+                nsr: WienerNsr::Constant(c),
+            } => Solver::Wiener(Nsr::Constant(c)),
+            Method::Wiener {
+                nsr: WienerNsr::FromNoise(_),
+            } => Solver::Wiener(Nsr::Laplacian(laplacian_nsr_from_sigma(
+                plane,
+                kernel,
+                need(),
+            ))),
+            Method::HyperLaplacian { .. } => {
+                Solver::Sparse(SparseParams::for_noise(2.0 / 3.0, need()))
+            }
+            Method::Tv { .. } => Solver::Sparse(SparseParams::for_noise(1.0, need())),
+            Method::RichardsonLucy { iterations } => Solver::RichardsonLucy(iterations),
+        }
+    }
+}
+
+/// A method with every parameter fixed for one channel: what the
+/// deconvolver runs.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Solver {
+    /// Wiener filter with this regularisation.
+    Wiener(Nsr),
+    /// Sparse gradient prior (hyper-Laplacian or TV) by half-quadratic
+    /// splitting.
+    Sparse(SparseParams),
+    /// Richardson-Lucy with this many iterations.
+    RichardsonLucy(usize),
+}
