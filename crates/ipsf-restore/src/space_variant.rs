@@ -89,7 +89,11 @@ impl KernelField {
     /// `rows cols`, a kernel that is not a valid [`Kernel`] (odd, square,
     /// non-negative, summing to 1) or whose size differs from cell `(0, 0)`'s,
     /// or kernels larger than the frame. The message names the grid cell.
-    pub fn new(frame: (usize, usize), grid: (usize, usize), kernels: Vec<Array2<f64>>) -> Result<Self> {
+    pub fn new(
+        frame: (usize, usize),
+        grid: (usize, usize),
+        kernels: Vec<Array2<f64>>,
+    ) -> Result<Self> {
         let bad = |m: String| Err(Error::invalid("kernel field", m));
         let (rows, cols) = grid;
         if rows == 0 || cols == 0 || rows > frame.0 || cols > frame.1 {
@@ -176,7 +180,10 @@ impl KernelField {
     /// # Panics
     /// If the cell is outside the grid.
     pub fn kernel(&self, row: usize, col: usize) -> &Kernel {
-        assert!(row < self.grid.0 && col < self.grid.1, "cell outside the grid");
+        assert!(
+            row < self.grid.0 && col < self.grid.1,
+            "cell outside the grid"
+        );
         &self.kernels[row * self.grid.1 + col]
     }
 
@@ -305,7 +312,15 @@ impl<T: Real> Patch<T> {
 /// back with wrap-around onto a grid of `n` (patch length `p >= len + 2 r`).
 /// Offsets `o` in `[-r, len + r)` map to grid `(s0 + o) mod n` and to patch
 /// index `o mod p`.
-fn patch_indices(g: usize, s0: usize, len: usize, r: usize, n: usize, p: usize, out: &mut Vec<usize>) {
+fn patch_indices(
+    g: usize,
+    s0: usize,
+    len: usize,
+    r: usize,
+    n: usize,
+    p: usize,
+    out: &mut Vec<usize>,
+) {
     out.clear();
     let span = len + 2 * r;
     // o + r ranges over [0, span); (s0 - r + o + r) mod n == g.
@@ -338,8 +353,12 @@ impl<T: Real> SpaceVariantBlur<T> {
         let (ph, pw) = (geom.y.padded, geom.x.padded);
         let ay = AxisWindows::new(h, field.grid.0);
         let ax = AxisWindows::new(w, field.grid.1);
-        let ys: Vec<_> = (0..field.grid.0).map(|i| ay.support(i, ph, geom.y.off)).collect();
-        let xs: Vec<_> = (0..field.grid.1).map(|j| ax.support(j, pw, geom.x.off)).collect();
+        let ys: Vec<_> = (0..field.grid.0)
+            .map(|i| ay.support(i, ph, geom.y.off))
+            .collect();
+        let xs: Vec<_> = (0..field.grid.1)
+            .map(|j| ax.support(j, pw, geom.x.off))
+            .collect();
         let cells: Vec<(usize, usize)> = (0..field.grid.0)
             .flat_map(|i| (0..field.grid.1).map(move |j| (i, j)))
             .collect();
@@ -424,15 +443,17 @@ impl<T: Real> SpaceVariantBlur<T> {
             );
             let mut cols = Vec::new();
             let col_pairs = wrap_pairs(p.x0, xlen, r, pw, qw, &mut cols);
-            out.par_chunks_mut(pw).enumerate().for_each_init(Vec::new, |rows, (g, orow)| {
-                patch_indices(g, p.y0, ylen, r, ph, qh, rows);
-                for &m in rows.iter() {
-                    let prow = &buf[m * qw..(m + 1) * qw];
-                    for &(gc, pc) in &col_pairs {
-                        orow[gc] += prow[pc];
+            out.par_chunks_mut(pw)
+                .enumerate()
+                .for_each_init(Vec::new, |rows, (g, orow)| {
+                    patch_indices(g, p.y0, ylen, r, ph, qh, rows);
+                    for &m in rows.iter() {
+                        let prow = &buf[m * qw..(m + 1) * qw];
+                        for &(gc, pc) in &col_pairs {
+                            orow[gc] += prow[pc];
+                        }
                     }
-                }
-            });
+                });
         }
     }
 
@@ -532,7 +553,11 @@ impl<T: Real> SpaceVariantBlur<T> {
     /// # Panics
     /// If `plane` is not of the field's frame shape.
     pub fn blur(&self, plane: &Plane) -> Plane {
-        assert_eq!(plane.dim(), (self.geom.y.n, self.geom.x.n), "plane shape differs from the frame");
+        assert_eq!(
+            plane.dim(),
+            (self.geom.y.n, self.geom.x.n),
+            "plane shape differs from the frame"
+        );
         let x = self.pad(plane, mean(plane) as f32);
         let mut y = vec![T::zero(); x.len()];
         self.apply(&x, &mut y);
@@ -543,7 +568,14 @@ impl<T: Real> SpaceVariantBlur<T> {
 /// `(grid column, patch column)` pairs for adding a patch's linear
 /// convolution result back onto the grid with wrap-around (see
 /// [`patch_indices`]).
-fn wrap_pairs(x0: usize, len: usize, r: usize, n: usize, p: usize, out: &mut Vec<(usize, usize)>) -> Vec<(usize, usize)> {
+fn wrap_pairs(
+    x0: usize,
+    len: usize,
+    r: usize,
+    n: usize,
+    p: usize,
+    out: &mut Vec<(usize, usize)>,
+) -> Vec<(usize, usize)> {
     out.clear();
     for o in -(r as i64)..(len + r) as i64 {
         let g = (x0 as i64 + o).rem_euclid(n as i64) as usize;
@@ -554,7 +586,12 @@ fn wrap_pairs(x0: usize, len: usize, r: usize, n: usize, p: usize, out: &mut Vec
 
 /// Multiplies a block of spectrum columns by the transfer function (or its
 /// conjugate: correlation, the adjoint).
-fn mul_block<T: Real>(tf: &Spectrum<T>, j0: usize, data: &mut [rustfft::num_complex::Complex<T>], conj: bool) {
+fn mul_block<T: Real>(
+    tf: &Spectrum<T>,
+    j0: usize,
+    data: &mut [rustfft::num_complex::Complex<T>],
+    conj: bool,
+) {
     let h = tf.height();
     let hb = &tf.as_slice()[j0 * h..j0 * h + data.len()];
     for (d, &k) in data.iter_mut().zip(hb) {
@@ -632,7 +669,12 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
     /// # Errors
     /// [`Error::Invalid`] for out-of-range method parameters or a plane
     /// whose shape is not the field's frame.
-    pub fn run(&self, plane: &Plane, method: &Method, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Plane> {
+    pub fn run(
+        &self,
+        plane: &Plane,
+        method: &Method,
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) -> Result<Plane> {
         method.validate()?;
         if plane.dim() != self.field.frame {
             return Err(Error::invalid(
@@ -676,7 +718,10 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
         let zeros = || vec![T::zero(); n];
         let (mut ax, mut r, mut z, mut q, mut tmp) = (zeros(), zeros(), zeros(), zeros(), zeros());
         model.apply(&x, &mut ax);
-        tmp.par_iter_mut().zip(&y).zip(&ax).for_each(|((t, &a), &b)| *t = a - b);
+        tmp.par_iter_mut()
+            .zip(&y)
+            .zip(&ax)
+            .for_each(|((t, &a), &b)| *t = a - b);
         model.adjoint(&tmp, &mut r);
         reg.apply(&x, ph, pw, &mut q);
         r.par_iter_mut().zip(&q).for_each(|(rv, &v)| *rv -= v);
@@ -710,10 +755,16 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
     ) -> Result<Plane> {
         method.validate()?;
         if !matches!(method, Method::Wiener { .. }) {
-            return Err(Error::invalid("method", "the blended per-window solve is a Wiener filter"));
+            return Err(Error::invalid(
+                "method",
+                "the blended per-window solve is a Wiener filter",
+            ));
         }
         if plane.dim() != self.field.frame {
-            return Err(Error::invalid("image", "shape differs from the kernel field's frame"));
+            return Err(Error::invalid(
+                "image",
+                "shape differs from the kernel field's frame",
+            ));
         }
         let sigma = method.sigma_for(plane);
         let fill = mean(plane) as f32;
@@ -769,8 +820,15 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
         let mut y = model.pad(plane, fill);
         let mut x = y.clone();
         let zeros = || vec![T::zero(); n];
-        let (mut wx, mut wy, mut ax, mut r, mut z, mut q, mut tmp) =
-            (zeros(), zeros(), zeros(), zeros(), zeros(), zeros(), zeros());
+        let (mut wx, mut wy, mut ax, mut r, mut z, mut q, mut tmp) = (
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+        );
         let geom = &model.geom;
         let masked = geom.y.padded > geom.y.n || geom.x.padded > geom.x.n;
         let (oy, ox, ih, iw) = (geom.y.off, geom.x.off, geom.y.n, geom.x.n);
@@ -785,17 +843,23 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
                 model.apply(&x, &mut ax);
                 if masked && done > 0 {
                     // Unobserved pixels beyond the frame: re-predicted from x.
-                    y.par_chunks_mut(pw).zip(ax.par_chunks(pw)).enumerate().for_each(|(i, (yr, kr))| {
-                        if i >= oy && i < oy + ih {
-                            yr[..ox].copy_from_slice(&kr[..ox]);
-                            yr[ox + iw..].copy_from_slice(&kr[ox + iw..]);
-                        } else {
-                            yr.copy_from_slice(kr);
-                        }
-                    });
+                    y.par_chunks_mut(pw)
+                        .zip(ax.par_chunks(pw))
+                        .enumerate()
+                        .for_each(|(i, (yr, kr))| {
+                            if i >= oy && i < oy + ih {
+                                yr[..ox].copy_from_slice(&kr[..ox]);
+                                yr[ox + iw..].copy_from_slice(&kr[ox + iw..]);
+                            } else {
+                                yr.copy_from_slice(kr);
+                            }
+                        });
                 }
                 // r = A^T (y - A x) + kappa (D^T w - D^T D x)
-                tmp.par_iter_mut().zip(&y).zip(&ax).for_each(|((t, &a), &b)| *t = a - b);
+                tmp.par_iter_mut()
+                    .zip(&y)
+                    .zip(&ax)
+                    .for_each(|((t, &a), &b)| *t = a - b);
                 model.adjoint(&tmp, &mut r);
                 divergence_t(&wx, &wy, ph, pw, &mut z);
                 laplacian(&x, ph, pw, &mut q);
@@ -841,7 +905,9 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
             model.apply(&dir, tmp);
             model.adjoint(tmp, q);
             reg.apply(&dir, ph, pw, tmp);
-            q.par_iter_mut().zip(tmp.par_iter()).for_each(|(a, &b)| *a += b);
+            q.par_iter_mut()
+                .zip(tmp.par_iter())
+                .for_each(|(a, &b)| *a += b);
             let pq = dot(&dir, q);
             if pq <= 0.0 {
                 break;
@@ -849,7 +915,9 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
             let alpha = rz / pq;
             let at = T::of64(alpha);
             x.par_iter_mut().zip(&dir).for_each(|(a, &d)| *a += at * d);
-            r.par_iter_mut().zip(q.par_iter()).for_each(|(a, &b)| *a -= at * b);
+            r.par_iter_mut()
+                .zip(q.par_iter())
+                .for_each(|(a, &b)| *a -= at * b);
             if dot(r, r).sqrt() <= self.cg_tolerance * r0 {
                 break;
             }
@@ -857,7 +925,9 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
             let rz_new = dot(r, z);
             let bt = T::of64(rz_new / rz);
             rz = rz_new;
-            dir.par_iter_mut().zip(z.par_iter()).for_each(|(d, &zv)| *d = zv + bt * *d);
+            dir.par_iter_mut()
+                .zip(z.par_iter())
+                .for_each(|(d, &zv)| *d = zv + bt * *d);
         }
     }
 }
@@ -873,15 +943,25 @@ fn richardson_lucy<T: Real>(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Plane {
     let eps = T::of64(1e-6);
-    let y: Vec<T> = model.pad(plane, fill).into_iter().map(|v| v.max(eps)).collect();
+    let y: Vec<T> = model
+        .pad(plane, fill)
+        .into_iter()
+        .map(|v| v.max(eps))
+        .collect();
     let mut x = y.clone();
     let mut tmp = vec![T::zero(); x.len()];
     let mut ratio = vec![T::zero(); x.len()];
     for it in 0..iterations {
         model.apply(&x, &mut tmp);
-        ratio.par_iter_mut().zip(&tmp).zip(&y).for_each(|((r, &t), &yv)| *r = yv / t.max(eps));
+        ratio
+            .par_iter_mut()
+            .zip(&tmp)
+            .zip(&y)
+            .for_each(|((r, &t), &yv)| *r = yv / t.max(eps));
         model.adjoint(&ratio, &mut tmp);
-        x.par_iter_mut().zip(&tmp).for_each(|(xv, &c)| *xv = (*xv * c).max(eps));
+        x.par_iter_mut()
+            .zip(&tmp)
+            .for_each(|(xv, &c)| *xv = (*xv * c).max(eps));
         progress(it + 1, iterations);
     }
     model.crop(&x)
@@ -912,7 +992,9 @@ impl<T: Real> Preconditioner<T> {
         for (k, count) in distinct {
             let tf = transfer_function(&fft, k.array().view());
             let wgt = T::of64(count as f64 / total);
-            h2.par_iter_mut().zip(tf.as_slice().par_iter()).for_each(|(a, c)| *a += wgt * c.norm_sqr());
+            h2.par_iter_mut()
+                .zip(tf.as_slice().par_iter())
+                .for_each(|(a, c)| *a += wgt * c.norm_sqr());
         }
         let sym = |k: usize, n: usize| {
             let s = (std::f64::consts::PI * k as f64 / n as f64).sin();
@@ -978,7 +1060,12 @@ impl<T: Real> Reg<T> {
 fn dot<T: Real>(a: &[T], b: &[T]) -> f64 {
     a.par_chunks(4096)
         .zip(b.par_chunks(4096))
-        .map(|(x, y)| x.iter().zip(y).map(|(&u, &v)| u.to_f64() * v.to_f64()).sum::<f64>())
+        .map(|(x, y)| {
+            x.iter()
+                .zip(y)
+                .map(|(&u, &v)| u.to_f64() * v.to_f64())
+                .sum::<f64>()
+        })
         .collect::<Vec<f64>>()
         .iter()
         .sum()
@@ -986,16 +1073,26 @@ fn dot<T: Real>(a: &[T], b: &[T]) -> f64 {
 
 /// The w-step of the half-quadratic splitting: shrunk circular forward
 /// differences `wx = S(x[i, j+1] - x[i, j])`, `wy = S(x[i+1, j] - x[i, j])`.
-fn shrink_gradients<T: Real>(x: &[T], h: usize, w: usize, shrink: &Shrink, wx: &mut [T], wy: &mut [T]) {
-    wx.par_chunks_mut(w).zip(wy.par_chunks_mut(w)).enumerate().for_each(|(i, (rx, ry))| {
-        let row = &x[i * w..(i + 1) * w];
-        let below = &x[((i + 1) % h) * w..((i + 1) % h + 1) * w];
-        for j in 0..w {
-            let right = row[if j + 1 == w { 0 } else { j + 1 }];
-            rx[j] = T::of64(shrink.apply((right - row[j]).to_f64()));
-            ry[j] = T::of64(shrink.apply((below[j] - row[j]).to_f64()));
-        }
-    });
+fn shrink_gradients<T: Real>(
+    x: &[T],
+    h: usize,
+    w: usize,
+    shrink: &Shrink,
+    wx: &mut [T],
+    wy: &mut [T],
+) {
+    wx.par_chunks_mut(w)
+        .zip(wy.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(i, (rx, ry))| {
+            let row = &x[i * w..(i + 1) * w];
+            let below = &x[((i + 1) % h) * w..((i + 1) % h + 1) * w];
+            for j in 0..w {
+                let right = row[if j + 1 == w { 0 } else { j + 1 }];
+                rx[j] = T::of64(shrink.apply((right - row[j]).to_f64()));
+                ry[j] = T::of64(shrink.apply((below[j] - row[j]).to_f64()));
+            }
+        });
 }
 
 /// `out = Dx^T gx + Dy^T gy` for circular forward differences `D`.
@@ -1026,6 +1123,113 @@ fn laplacian<T: Real>(x: &[T], h: usize, w: usize, out: &mut [T]) {
             row[j] = T::of64(4.0) * c[j] - l - rr - up[j] - dn[j];
         }
     });
+}
+
+/// The kernel field that `camera`'s model gives at depth `depth_mm`
+/// (default: its focus distance) over a frame of `grid = (rows, cols)`
+/// cells: at each cell centre, the closed-form IPSF
+/// ([`ipsf_psf::ipsf_analytic`]) of a static point moving radially at the
+/// image speed the sweep gives it there
+/// ([`ipsf_optics::Camera::radial_speed_px_per_s`] at the depth's focus
+/// time), so `mu = |dr/dt| / s_b` grows with the distance from the sensor
+/// centre and the direction points away from it (towards it when the
+/// image shrinks), with `R = s_b T / 2` and the depth's focus offset. All
+/// kernels get the size of the largest one. For a lens whose magnification
+/// does not change during the sweep (telecentric) every cell has the
+/// static IPSF, and the field is one cell.
+///
+/// `frame = (height, width)` is the image, centred on the optical axis (as
+/// the simulator crops its frames). This lives in
+/// ipsf-restore, which already sits downstream of the optics and PSF
+/// models in the pipeline: only restore gains dependencies (on ipsf-optics
+/// and ipsf-psf, which depend on nothing but ipsf-core), where putting it in
+/// ipsf-optics would make the lens model depend on the PSF and the
+/// deconvolver.
+///
+/// # Errors
+/// [`Error::Invalid`] naming `camera` without a focus sweep or for a depth
+/// out of the sweep's range; the kernel's error, with the cell and its mu,
+/// when the motion makes the kernel exceed the size limit
+/// ([`ipsf_core::Limits::max_kernel_side`]) or larger than the frame.
+pub fn camera_kernel_field(
+    camera: &ipsf_optics::Camera,
+    frame: (usize, usize),
+    grid: (usize, usize),
+    depth_mm: Option<f64>,
+) -> Result<KernelField> {
+    use ipsf_psf::{LinearMotion, Sizing, ipsf_analytic};
+    let depth = depth_mm.unwrap_or_else(|| camera.focus_mm());
+    camera.check_depth(depth)?;
+    let sb = camera.blur_speed_px_per_s(depth);
+    if sb <= 0.0 {
+        return Err(Error::invalid(
+            "camera",
+            "has no focus sweep: no IPSF to deblur with",
+        ));
+    }
+    let radius_px = camera.kernel_radius_px(depth);
+    let focus_offset = camera.focus_offset(depth).unwrap_or(0.0);
+    let t_f = camera.focus_time_s(depth).unwrap_or(0.0);
+    let (h, w) = frame;
+    let (cy, cx) = ((h as f64 - 1.0) / 2.0, (w as f64 - 1.0) / 2.0);
+    let static_lens = camera.radial_speed_px_per_s(1.0, depth, t_f) == 0.0;
+    let grid = if static_lens { (1, 1) } else { grid };
+    let motion_at = |y: f64, x: f64| {
+        let (dx, dy) = (x - cx, y - cy);
+        let r = dx.hypot(dy);
+        let speed = camera.radial_speed_px_per_s(r, depth, t_f);
+        // Outward is (dx, dy); the angle convention is (cos a, -sin a).
+        let mut angle_deg = (-dy).atan2(dx).to_degrees();
+        if speed < 0.0 {
+            angle_deg += 180.0;
+        }
+        LinearMotion {
+            radius_px,
+            mu: speed.abs() / sb,
+            angle_deg,
+            focus_offset,
+        }
+    };
+    let centres: Vec<(f64, f64)> = (0..grid.0)
+        .flat_map(|i| (0..grid.1).map(move |j| centre((h, w), grid, i, j)))
+        .collect();
+    let in_cell = |n: usize, e: Error| {
+        let m = motion_at(centres[n].0, centres[n].1);
+        Error::invalid(
+            "camera",
+            format!(
+                "kernel of cell (row {}, column {}) at mu = {:.2}: {e}",
+                n / grid.1,
+                n % grid.1,
+                m.mu
+            ),
+        )
+    };
+    let mut side = 1;
+    for (n, &(y, x)) in centres.iter().enumerate() {
+        let m = motion_at(y, x);
+        m.validate().map_err(|e| in_cell(n, e))?;
+        let s = Sizing::auto()
+            .resolve(m.support_half_extent_px())
+            .map_err(|e| in_cell(n, e))?;
+        side = side.max(s);
+    }
+    if side > h.min(w) {
+        return Err(Error::invalid(
+            "camera",
+            format!("its kernels need {side} x {side} px, more than the {h} x {w} frame"),
+        ));
+    }
+    let kernels = centres
+        .iter()
+        .enumerate()
+        .map(|(n, &(y, x))| {
+            ipsf_analytic(&motion_at(y, x), &Sizing::fixed(side))
+                .map(|k| k.kernel)
+                .map_err(|e| in_cell(n, e))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    KernelField::new((h, w), grid, kernels)
 }
 
 /// Deblurs `image` (per channel) with the kernel field: [`SpaceVariantDeconvolver::run`]

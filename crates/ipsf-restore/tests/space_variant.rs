@@ -217,3 +217,74 @@ fn bad_fields_name_the_cell() {
     let e = KernelField::new((20, 20), (2, 2), vec![ok.clone(); 3]).unwrap_err();
     assert!(e.to_string().contains("needs 4 kernels"), "{e}");
 }
+
+fn camera(name: &str) -> ipsf_optics::Camera {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/cameras").join(name);
+    ipsf_optics::Camera::from_file(&path).unwrap()
+}
+
+/// A telecentric lens gives one cell with the static IPSF of radius
+/// `R = s_b T / 2`.
+#[test]
+fn telecentric_camera_gives_one_static_kernel() {
+    use ipsf_psf::{LinearMotion, Sizing, ipsf_analytic};
+    let cam = camera("paper_telecentric.toml");
+    let f = ipsf_restore::space_variant::camera_kernel_field(&cam, (512, 512), (4, 4), None).unwrap();
+    assert_eq!(f.grid(), (1, 1));
+    let r = cam.kernel_radius_px(cam.focus_mm());
+    let want = ipsf_analytic(&LinearMotion::static_point(r), &Sizing::auto()).unwrap().kernel;
+    assert_eq!(f.kernel(0, 0).array(), &want);
+}
+
+/// Thin lens swept 50 mm at 300 mm (examples/cameras/thin_camera_sweep.toml):
+/// the camera file's closed form `mu = 2 X / a = r / 200 px` at image radius
+/// `r`, direction away from the centre; the centre cell is static.
+#[test]
+fn perspective_camera_field_has_radial_mu() {
+    use ipsf_psf::{LinearMotion, Sizing, ipsf_analytic};
+    let cam = camera("thin_camera_sweep.toml");
+    let frame = (480, 640);
+    let f = ipsf_restore::space_variant::camera_kernel_field(&cam, frame, (5, 5), None).unwrap();
+    let n = f.kernel(0, 0).side();
+    let r_px = cam.kernel_radius_px(300.0);
+    assert!((r_px - 16.6667).abs() < 1e-3, "{r_px}");
+    for (i, j) in [(2, 2), (0, 4), (4, 1), (3, 3)] {
+        let (y, x) = f.centre_px(i, j);
+        let (dx, dy) = (x - 319.5, y - 239.5);
+        let m = LinearMotion {
+            radius_px: r_px,
+            mu: dx.hypot(dy) / 200.0,
+            angle_deg: (-dy).atan2(dx).to_degrees(),
+            focus_offset: 0.0,
+        };
+        let want = ipsf_analytic(&m, &Sizing::fixed(n)).unwrap().kernel;
+        let d = f
+            .kernel(i, j)
+            .array()
+            .iter()
+            .zip(want.iter())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        // mu agrees with r / 200 to rounding of the optics (u_f = 300 exactly).
+        assert!(d < 1e-9, "cell ({i}, {j}) mu {}: max difference {d}", m.mu);
+    }
+}
+
+/// A sweep so long (250 mm at 300 mm) on so large a sensor that the corner
+/// cell's kernel (half extent about `r s T / (2 u) = 3100 px` at `r = 7500
+/// px`) exceeds the 4097 px side limit: a one-line error naming the cell and
+/// its mu, before any kernel is computed.
+#[test]
+fn camera_whose_kernels_are_too_large_is_refused() {
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/cameras/thin_camera_sweep.toml"),
+    )
+    .unwrap()
+    .replace("width_px = 640", "width_px = 16000")
+    .replace("height_px = 480", "height_px = 12000")
+    .replace("sweep_distance_mm = 50.0", "sweep_distance_mm = 250.0");
+    let cam = ipsf_optics::Camera::from_toml_str(&text, "big.toml").unwrap();
+    let e = ipsf_restore::space_variant::camera_kernel_field(&cam, (12000, 16000), (4, 4), None).unwrap_err();
+    let m = e.to_string();
+    assert!(m.contains("cell (row 0, column 0)") && m.contains("mu =") && !m.contains('\n'), "{m}");
+}
