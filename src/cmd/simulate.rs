@@ -48,7 +48,8 @@ pub struct Args {
     pub size: Option<String>,
 }
 
-fn parse_size(s: &str) -> Option<(usize, usize)> {
+/// `N` (square) or `WxH` with positive integers.
+pub(crate) fn parse_size(s: &str) -> Option<(usize, usize)> {
     let parse = |v: &str| v.trim().parse::<usize>().ok().filter(|&n| n > 0);
     match s.split_once(['x', 'X']) {
         Some((w, h)) => Some((parse(w)?, parse(h)?)),

@@ -562,7 +562,11 @@ impl AffineTrack {
         let b = 4.0 * (grid.rows.max(grid.cols) as f64);
         let (z_lo, z_hi) = crate::geometry::depth_range(&o.depth, -b, b, -b, b);
         let n = if z_hi > z_lo { Self::NODES } else { 1 };
-        let dz = if n > 1 { (z_hi - z_lo) / (n - 1) as f64 } else { 1.0 };
+        let dz = if n > 1 {
+            (z_hi - z_lo) / (n - 1) as f64
+        } else {
+            1.0
+        };
         let mut maps = Vec::with_capacity(steps + 1);
         let mut rho = Vec::with_capacity(steps + 1);
         for s in 0..=steps {
@@ -574,12 +578,17 @@ impl AffineTrack {
             };
             let (o0, ox, oy) = (pos([0.0, 0.0]), pos([1.0, 0.0]), pos([0.0, 1.0]));
             let map = crate::model::Affine {
-                a: [[ox[0] - o0[0], oy[0] - o0[0]], [ox[1] - o0[1], oy[1] - o0[1]]],
+                a: [
+                    [ox[0] - o0[0], oy[0] - o0[0]],
+                    [ox[1] - o0[1], oy[1] - o0[1]],
+                ],
                 b: o0,
             };
             for q in [[123.25, -56.5], [-317.0, 211.75]] {
                 let (f, g) = (pos(q), map.apply(q));
-                if (f[0] - g[0]).abs() + (f[1] - g[1]).abs() > 1e-7 * (1.0 + q[0].abs() + q[1].abs()) {
+                if (f[0] - g[0]).abs() + (f[1] - g[1]).abs()
+                    > 1e-7 * (1.0 + q[0].abs() + q[1].abs())
+                {
                     return None;
                 }
             }
@@ -616,7 +625,11 @@ impl AffineTrack {
         };
         let rho = |s: usize| {
             let r = &self.rho[s];
-            if n == 1 { r[0] } else { r[j] + f * (r[j + 1] - r[j]) }
+            if n == 1 {
+                r[0]
+            } else {
+                r[j] + f * (r[j + 1] - r[j])
+            }
         };
         let mut best: f64 = 0.0;
         let mut prev = self.maps[0].apply(p);
@@ -721,9 +734,13 @@ mod tests {
         };
         let grid = Grid::new(40, 40, 8);
         let dt = cam.exposure_s() / 32.0;
-        let track = AffineTrack::new(&cam, &prep, &grid, 32).expect("affine for a telecentric lens");
+        let track =
+            AffineTrack::new(&cam, &prep, &grid, 32).expect("affine for a telecentric lens");
         for p in [[0.0, 0.0], [17.5, -9.25], [-30.0, 22.0]] {
-            let (a, b) = (track.mu(&cam, &prep, p, dt), point_mu(&cam, &prep, p, 32, dt));
+            let (a, b) = (
+                track.mu(&cam, &prep, p, dt),
+                point_mu(&cam, &prep, p, 32, dt),
+            );
             assert!((a - b).abs() < 1e-6 * b.max(1e-3), "{p:?}: {a} vs {b}");
             assert!(b > 0.0);
         }

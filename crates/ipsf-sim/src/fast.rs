@@ -142,14 +142,23 @@ struct Lattice {
 
 impl Lattice {
     /// Samples `f` at the lattice points `(x0 + j, y0 + i)`.
-    fn build(x0: f64, y0: f64, w: usize, h: usize, clamp: bool, f: impl Fn(f64, f64) -> f32 + Sync) -> Self {
+    fn build(
+        x0: f64,
+        y0: f64,
+        w: usize,
+        h: usize,
+        clamp: bool,
+        f: impl Fn(f64, f64) -> f32 + Sync,
+    ) -> Self {
         let mut data = vec![0.0f32; w * h];
-        data.par_chunks_mut(w.max(1)).enumerate().for_each(|(i, row)| {
-            let y = y0 + i as f64;
-            for (j, v) in row.iter_mut().enumerate() {
-                *v = f(x0 + j as f64, y);
-            }
-        });
+        data.par_chunks_mut(w.max(1))
+            .enumerate()
+            .for_each(|(i, row)| {
+                let y = y0 + i as f64;
+                for (j, v) in row.iter_mut().enumerate() {
+                    *v = f(x0 + j as f64, y);
+                }
+            });
         Lattice {
             data,
             w,
@@ -209,9 +218,15 @@ impl Lattice {
         let fx = radius_weight(u - j0, r_px) as f32;
         let fy = radius_weight(v - i0, r_px) as f32;
         let (i0, j0) = (i0 as i64, j0 as i64);
-        let (a, b, c, d) = if i0 >= 0 && j0 >= 0 && i0 + 1 < self.h as i64 && j0 + 1 < self.w as i64 {
+        let (a, b, c, d) = if i0 >= 0 && j0 >= 0 && i0 + 1 < self.h as i64 && j0 + 1 < self.w as i64
+        {
             let k = i0 as usize * self.w + j0 as usize;
-            (self.data[k], self.data[k + 1], self.data[k + self.w], self.data[k + self.w + 1])
+            (
+                self.data[k],
+                self.data[k + 1],
+                self.data[k + self.w],
+                self.data[k + self.w + 1],
+            )
         } else {
             (
                 self.at(i0, j0),
@@ -272,7 +287,7 @@ impl Bounds {
     fn columns(&self, p0: [f64; 2], a: [f64; 2], cols: usize) -> (usize, usize) {
         let full = (0, cols);
         let clip = |lo: f64, hi: f64| -> (usize, usize) {
-            if !(lo <= hi) || hi < 0.0 || lo > cols as f64 - 1.0 {
+            if lo.is_nan() || hi.is_nan() || lo > hi || hi < 0.0 || lo > cols as f64 - 1.0 {
                 return (0, 0);
             }
             let lo = lo.max(0.0).floor() as usize;
@@ -345,9 +360,13 @@ impl<'a> Surface<'a> {
         // Lattice index range of a material box, grown by the reach.
         let sub = |x0: f64, x1: f64, y0: f64, y1: f64| {
             let j0 = ((x0 - REACH_PX - l.x0).floor()).max(0.0);
-            let j1 = ((x1 + REACH_PX - l.x0).ceil()).min(l.width as f64 - 1.0).max(j0);
+            let j1 = ((x1 + REACH_PX - l.x0).ceil())
+                .min(l.width as f64 - 1.0)
+                .max(j0);
             let i0 = ((y0 - REACH_PX - l.y0).floor()).max(0.0);
-            let i1 = ((y1 + REACH_PX - l.y0).ceil()).min(l.height as f64 - 1.0).max(i0);
+            let i1 = ((y1 + REACH_PX - l.y0).ceil())
+                .min(l.height as f64 - 1.0)
+                .max(i0);
             (
                 l.x0 + j0,
                 l.y0 + i0,
@@ -365,12 +384,17 @@ impl<'a> Surface<'a> {
                     Bounds::All,
                 ),
             },
-            Region::Disc { center_px, radius_px } => {
+            Region::Disc {
+                center_px,
+                radius_px,
+            } => {
                 let (cx, cy, r) = (center_px[0], center_px[1], radius_px);
                 let (x0, y0, w, h) = sub(cx - r, cx + r, cy - r, cy + r);
                 let ind = |x: f64, y: f64| coverage(region, [x, y], 0.0) as f32;
                 (
-                    Some(Lattice::build(x0, y0, w, h, false, |x, y| value(x, y) * ind(x, y))),
+                    Some(Lattice::build(x0, y0, w, h, false, |x, y| {
+                        value(x, y) * ind(x, y)
+                    })),
                     Some(Lattice::build(x0, y0, w, h, false, ind)),
                     0.0,
                     Bounds::Disc {
@@ -380,12 +404,20 @@ impl<'a> Surface<'a> {
                 )
             }
             Region::Rectangle { center_px, size_px } => {
-                let (x0, x1) = (center_px[0] - size_px[0] / 2.0, center_px[0] + size_px[0] / 2.0);
-                let (y0, y1) = (center_px[1] - size_px[1] / 2.0, center_px[1] + size_px[1] / 2.0);
+                let (x0, x1) = (
+                    center_px[0] - size_px[0] / 2.0,
+                    center_px[0] + size_px[0] / 2.0,
+                );
+                let (y0, y1) = (
+                    center_px[1] - size_px[1] / 2.0,
+                    center_px[1] + size_px[1] / 2.0,
+                );
                 let (lx, ly, w, h) = sub(x0, x1, y0, y1);
                 let ind = |x: f64, y: f64| coverage(region, [x, y], 0.0) as f32;
                 (
-                    Some(Lattice::build(lx, ly, w, h, false, |x, y| value(x, y) * ind(x, y))),
+                    Some(Lattice::build(lx, ly, w, h, false, |x, y| {
+                        value(x, y) * ind(x, y)
+                    })),
                     Some(Lattice::build(lx, ly, w, h, false, ind)),
                     0.0,
                     Bounds::Rect {
@@ -581,7 +613,10 @@ fn hat_piece(lo: f64, hi: f64, frac: f64, nodes: usize, add: &mut impl FnMut(usi
     if last < first + 4 && first + 3 <= max_node {
         for k in 0..4 {
             let n = (first + k) as f64;
-            add(first + k, (hat_integral(hi - n) - hat_integral(lo - n)) * inv);
+            add(
+                first + k,
+                (hat_integral(hi - n) - hat_integral(lo - n)) * inv,
+            );
         }
         return;
     }
@@ -791,7 +826,11 @@ fn gather_row(
             (p, o.depth.at(p[0], p[1]))
         } else {
             let x = grid.x0 + j as f64;
-            let guess = if z_prev[j] > 0.0 { z_prev[j] } else { o.depth.at(x, y) };
+            let guess = if z_prev[j] > 0.0 {
+                z_prev[j]
+            } else {
+                o.depth.at(x, y)
+            };
             let (p, z) = it.inverse_general(prep, x, y, guess);
             z_prev[j] = z;
             (p, z)
@@ -805,7 +844,10 @@ fn gather_row(
         let l = (tr * light * w_t) as f64;
         trans[j] = tr * (1.0 - alpha.clamp(0.0, 1.0));
         if l != 0.0 {
-            let (ra, rb) = (DepthTable::lerp(&it.lo.rho, at), DepthTable::lerp(&it.hi.rho, at));
+            let (ra, rb) = (
+                DepthTable::lerp(&it.lo.rho, at),
+                DepthTable::lerp(&it.hi.rho, at),
+            );
             hat_weights(ra, rb, inv_dr, nodes, |n, w| {
                 row[n * cols + j] += (w * l) as f32;
                 touched = (touched.0.min(n), touched.1.max(n));
@@ -875,8 +917,6 @@ fn convolve_slabs(
 /// for the largest node, which no larger radius reaches) centred in a
 /// `(2h+1)^2` array.
 fn node_kernel(r: f64, dr: f64, swept: bool, left_only: bool) -> Array2<f64> {
-
-
     let h = (r + if swept { dr } else { 0.0 }).ceil() as usize + 1;
     let n = 2 * h + 1;
     let mut k = Array2::<f64>::zeros((n, n));
@@ -905,4 +945,3 @@ fn node_kernel(r: f64, dr: f64, swept: bool, left_only: bool) -> Array2<f64> {
     k.mapv_inplace(|v| v / wsum);
     k
 }
-

@@ -269,7 +269,6 @@ impl Grid {
     }
 }
 
-
 /// Transmittance at sensor position `y` at time `t` of the surfaces in front
 /// of object `k`: the product of `1 - alpha` over them, alpha being their
 /// lattice coverage ([`Prepared::lattice_coverage`], bilinear) at the

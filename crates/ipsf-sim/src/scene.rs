@@ -258,7 +258,10 @@ pub fn parse_scene(
             (Some(t), _) => (t, at("texture")),
             (None, Some(t)) => (t, "[texture]".to_string()),
             (None, None) => {
-                return Err(bad(&at("texture"), "missing (and no scene-level [texture])"));
+                return Err(bad(
+                    &at("texture"),
+                    "missing (and no scene-level [texture])",
+                ));
             }
         };
         let texture = texture_from(tex, base, limits(), &mut inputs)
@@ -268,8 +271,8 @@ pub fn parse_scene(
             (None, Some(d)) => (d, "[depth]".to_string()),
             (None, None) => return Err(bad(&at("depth"), "missing (and no scene-level [depth])")),
         };
-        let depth = depth_from(dep, base, &camera, &mut inputs)
-            .map_err(|e| prefix(e, origin, &dep_at))?;
+        let depth =
+            depth_from(dep, base, &camera, &mut inputs).map_err(|e| prefix(e, origin, &dep_at))?;
         let region = match &o.region {
             None | Some(RegionFile::Frame) => Region::Frame,
             Some(RegionFile::Rectangle(r)) => Region::Rectangle {
@@ -470,7 +473,10 @@ fn texture_from(
 ) -> Result<TextureSource> {
     let n = t.builtin.is_some() as u8 + t.path.is_some() as u8 + t.value.is_some() as u8;
     if n != 1 {
-        return Err(Error::invalid("", "give exactly one of builtin, path, value"));
+        return Err(Error::invalid(
+            "",
+            "give exactly one of builtin, path, value",
+        ));
     }
     let no = |field: &str, v: Option<f64>| -> Result<()> {
         if v.is_some() {

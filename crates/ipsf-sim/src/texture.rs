@@ -287,7 +287,6 @@ pub fn radius_weight(f: f64, r_px: f64) -> f64 {
     }
 }
 
-
 /// Adds `weight` times the area of the rectangle `[x0, x1] x [y0, y1]`
 /// (material px) inside each pixel of `cov` (laid on `domain`).
 fn add_rect(
@@ -561,9 +560,16 @@ mod tests {
     fn texture_is_mirror_extended_half_sample() {
         // Elements a, b, c at x = 0, 1, 2: beyond them the texture repeats
         // ..., b, a | a, b, c | c, b, a, a, ... (DESIGN: half-sample symmetric).
-        let t = Texture::new(Array2::from_shape_vec((1, 3), vec![1.0, 2.0, 4.0]).unwrap(), 0.0, 0.0);
+        let t = Texture::new(
+            Array2::from_shape_vec((1, 3), vec![1.0, 2.0, 4.0]).unwrap(),
+            0.0,
+            0.0,
+        );
         let got: Vec<f64> = (-4..8).map(|x| t.bilinear(x as f64, 0.0)).collect();
-        assert_eq!(got, vec![4.0, 4.0, 2.0, 1.0, 1.0, 2.0, 4.0, 4.0, 2.0, 1.0, 1.0, 2.0]);
+        assert_eq!(
+            got,
+            vec![4.0, 4.0, 2.0, 1.0, 1.0, 2.0, 4.0, 4.0, 2.0, 1.0, 1.0, 2.0]
+        );
     }
 
     #[test]
