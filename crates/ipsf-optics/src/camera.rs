@@ -23,6 +23,7 @@ use std::path::Path;
 use ipsf_core::{Error, Result};
 
 use crate::config::{CameraConfig, CaptureMode, LensKind, Sweep};
+use crate::datasheet::{CameraFile, Conversion};
 use crate::lens::{Lens, TelecentricLens, ThinLens};
 
 /// Largest camera file [`Camera::from_file`] reads, bytes (1 MiB; a camera
@@ -76,6 +77,7 @@ pub struct Camera {
     sensor_distance_mm: f64,
     focus_mm: f64,
     capture: Capture,
+    conversions: Vec<Conversion>,
 }
 
 fn invalid(field: &str, message: impl Into<String>) -> Error {
@@ -110,17 +112,22 @@ fn unused<T>(field: &str, v: &Option<T>, why: &str) -> Result<()> {
 }
 
 impl Camera {
-    /// Parses and validates a camera TOML text. `origin` (usually the file
-    /// name) starts every error message.
+    /// Parses and validates a camera TOML text, converting datasheet fields
+    /// ([`crate::datasheet`]) once; [`Camera::conversions`] lists what was
+    /// derived. `origin` (usually the file name) starts every error message.
     pub fn from_toml_str(s: &str, origin: &str) -> Result<Camera> {
-        let config = CameraConfig::from_toml_str(s, origin)?;
-        Camera::from_config(config).map_err(|e| match e {
+        let (config, conversions) = CameraFile::from_toml_str(s, origin)?
+            .resolve()
+            .map_err(|e| crate::config::at_origin(e, origin))?;
+        let mut camera = Camera::from_config(config).map_err(|e| match e {
             Error::Invalid { what, message } => Error::format(origin, format!("{what}: {message}")),
             Error::TooLarge { what, message } => {
                 Error::too_large(format!("{origin}: {what}"), message)
             }
             other => other,
-        })
+        })?;
+        camera.conversions = conversions;
+        Ok(camera)
     }
 
     /// Reads, parses and validates a camera TOML file.
@@ -336,7 +343,15 @@ impl Camera {
             focus_mm,
             capture,
             config,
+            conversions: Vec::new(),
         })
+    }
+
+    /// The model fields that were derived from datasheet fields when the
+    /// camera was read from a file (empty for a camera built from a
+    /// [`CameraConfig`]), in the order they were converted.
+    pub fn conversions(&self) -> &[Conversion] {
+        &self.conversions
     }
 
     /// The configuration this camera was built from (for metadata).

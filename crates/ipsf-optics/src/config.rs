@@ -30,8 +30,14 @@
 //! `levin_max_speed_px_per_s`. Unknown fields, and fields that the chosen
 //! lens kind or capture mode does not use, are refused with their name.
 //! [`Camera::from_config`](crate::Camera::from_config) checks the values.
+//!
+//! Lenses and sensors may also be given as datasheets give them
+//! (magnification, working distance, F-number, optical format): see
+//! [`crate::datasheet`].
 
 use serde::{Deserialize, Serialize};
+
+use crate::datasheet::CameraFile;
 
 /// A whole camera file: `[lens]`, `[sensor]`, `[capture]`.
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
@@ -167,9 +173,34 @@ impl Default for CaptureConfig {
 }
 
 impl CameraConfig {
-    /// Parses TOML text. `origin` (usually the file name) starts every error
-    /// message. Only the syntax and the field names are checked here.
+    /// Parses TOML text, converting datasheet fields ([`crate::datasheet`])
+    /// to the model's. `origin` (usually the file name) starts every error
+    /// message. The syntax, the field names and the datasheet conversions
+    /// are checked here; the values by [`crate::Camera::from_config`].
     pub fn from_toml_str(s: &str, origin: &str) -> ipsf_core::Result<CameraConfig> {
+        Ok(CameraFile::from_toml_str(s, origin)?
+            .resolve()
+            .map_err(|e| at_origin(e, origin))?
+            .0)
+    }
+}
+
+/// An [`ipsf_core::Error::Invalid`] about a field, as a format error of the
+/// file `origin`: `origin: field: message`.
+pub(crate) fn at_origin(e: ipsf_core::Error, origin: &str) -> ipsf_core::Error {
+    match e {
+        ipsf_core::Error::Invalid { what, message } => {
+            ipsf_core::Error::format(origin, format!("{what}: {message}"))
+        }
+        other => other,
+    }
+}
+
+impl CameraFile {
+    /// Parses TOML text as written (model and datasheet fields). `origin`
+    /// starts every error message; only the syntax and the field names are
+    /// checked here.
+    pub fn from_toml_str(s: &str, origin: &str) -> ipsf_core::Result<CameraFile> {
         toml::from_str(s).map_err(|e| ipsf_core::Error::format(origin, describe(s, &e)))
     }
 }

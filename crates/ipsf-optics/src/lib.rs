@@ -10,6 +10,9 @@
 //!   imaged at each instant of the exposure ([`Camera::image_point`]), the
 //!   blur speed `s_b`, the kernel radius `R = s_b T / 2`, focus times, the
 //!   radial image speed a sweep causes with a perspective lens.
+//! - [`datasheet`]: lenses and sensors as catalogues give them
+//!   (magnification, working distance, F-number, optical format), converted
+//!   once to the model's fields.
 //! - [`design`](mod@design): the design condition `mu = s_m / s_b <= 1` turned into
 //!   numbers: speed limits, required sweep speed, the mu map of a
 //!   perspective lens.
@@ -87,6 +90,7 @@
 
 pub mod camera;
 pub mod config;
+pub mod datasheet;
 pub mod design;
 pub mod lens;
 
@@ -94,5 +98,6 @@ pub use camera::{Camera, Capture, ImagePoint};
 pub use config::{
     CameraConfig, CaptureConfig, CaptureMode, LensConfig, LensKind, SensorConfig, Sweep,
 };
+pub use datasheet::{CameraFile, Conversion, SENSOR_FORMATS};
 pub use design::{Design, DesignQuery, design, mu_map};
 pub use lens::{Lens, TelecentricLens, ThinLens};
