@@ -74,6 +74,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             serde_json::Value::String(args.camera.display().to_string()),
         );
         obj.insert("config".into(), serde_json::to_value(camera.config())?);
+        obj.insert(
+            "datasheet_conversions".into(),
+            serde_json::to_value(camera.conversions())?,
+        );
         if let Some(out) = &args.mu_map {
             obj.insert(
                 "mu_map_file".into(),
@@ -124,6 +128,16 @@ fn table(path: &str, camera: &Camera, d: &Design) -> String {
         rows.push((String::new(), String::new(), ""));
         rows.push((format!("[{title}]"), String::new(), ""));
     };
+    if !camera.conversions().is_empty() {
+        section(&mut rows, "from the datasheet fields");
+        for c in camera.conversions() {
+            rows.push((
+                c.field.to_string(),
+                format!("{}  ({})", num(c.value), c.from),
+                "",
+            ));
+        }
+    }
     section(&mut rows, "camera");
     match camera.lens() {
         Lens::Telecentric(l) => {
