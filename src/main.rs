@@ -3,7 +3,8 @@
 //! Exit codes: 0 success, 1 runtime error (bad data, failed I/O), 2 usage
 //! error (bad flags or parameter values; clap uses 2 as well), 101 internal
 //! error (a bug: a panic, reported on one line as `ipsf: internal error: ...`,
-//! with a backtrace only when `RUST_BACKTRACE` is set).
+//! with a backtrace only when `RUST_BACKTRACE` is set), 130 interrupted
+//! (SIGINT, SIGTERM or SIGHUP; unfinished output files are removed).
 //!
 //! Resource limits ([`ipsf::core::Limits`]) come from the global flags
 //! `--max-megapixels` and `--max-kernel-side`, else from the environment
@@ -47,10 +48,31 @@ enum Command {
     Design(cmd::design::Args),
     /// Reproduce the paper's results into a folder with a report.
     Reproduce(cmd::reproduce::Args),
+    /// Write a printable calibration target.
+    Target(cmd::target::Args),
+    /// Measure the camera's own kernel from a shot of a target.
+    Calibrate(cmd::calibrate::Args),
 }
 
 /// Exit code of a panic (the same as Rust's own for a panicking main).
 const EXIT_INTERNAL: u8 = 101;
+
+/// Exit code after an interrupt: 128 + SIGINT, as shells report it.
+const EXIT_INTERRUPTED: i32 = 130;
+
+/// On SIGINT, SIGTERM or SIGHUP: deletes the temporary files of the atomic
+/// writes in progress (so no hidden `.NAME.*.tmp` file survives and no
+/// destination is touched), says so on one line and exits with 130.
+fn install_interrupt_handler() {
+    // Failing to install the handler (another one is set) leaves the default
+    // behaviour: the process dies, and at worst a hidden temporary remains.
+    let _ = ctrlc::set_handler(|| {
+        let n = ipsf::core::io::remove_pending_temporaries();
+        let files = if n == 1 { "file" } else { "files" };
+        eprintln!("ipsf: interrupted; removed {n} unfinished output {files}");
+        std::process::exit(EXIT_INTERRUPTED);
+    });
+}
 
 /// Replaces the default panic message with one line,
 /// `ipsf: internal error: MESSAGE at FILE:LINE`, and a backtrace only when
@@ -109,6 +131,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Metrics(a) => cmd::metrics::run(a),
         Command::Design(a) => cmd::design::run(a),
         Command::Reproduce(a) => cmd::reproduce::run(a),
+        Command::Target(a) => cmd::target::run(a),
+        Command::Calibrate(a) => cmd::calibrate::run(a),
     }
 }
 
@@ -146,6 +170,7 @@ fn main() -> ExitCode {
         Err(e) => return clap_error(e),
     };
     install_panic_hook();
+    install_interrupt_handler();
     // A panic anywhere (also in rayon workers, which re-raise it here) has
     // been reported by the hook; unwinding has removed temporary files.
     let Ok(result) = catch_unwind(AssertUnwindSafe(|| run(cli))) else {

@@ -1,11 +1,14 @@
 //! One module per subcommand. Each has `Args` (clap) and `run`.
 
+pub mod calibrate;
 pub mod deblur;
 pub mod design;
 pub mod kernel;
 pub mod metrics;
+pub mod progress;
 pub mod reproduce;
 pub mod simulate;
+pub mod target;
 
 /// An error in the command's arguments or parameter values (exit code 2),
 /// as opposed to a failure while running (exit code 1).

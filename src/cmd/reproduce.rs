@@ -1,6 +1,5 @@
 //! `ipsf reproduce`.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use ipsf::experiments::{Scale, Settings, reproduce};
@@ -29,11 +28,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         Scale::Default
     };
-    let settings = Settings {
-        scale,
-        progress: std::io::stderr().is_terminal(),
-    };
-    let summary = reproduce(&args.out, settings)?;
+    let bar = crate::cmd::progress::bar(
+        0,
+        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} {msg}",
+    );
+    let progress = crate::cmd::progress::Reproduce(bar);
+    let summary = reproduce(&args.out, Settings::new(scale), &progress);
+    progress.0.finish_and_clear();
+    let summary = summary?;
     println!(
         "wrote {} ({} figures) in {:.1} s",
         summary.report.display(),

@@ -17,6 +17,23 @@ pub struct Image {
 }
 
 impl Image {
+    /// Clips every value to the intensity range `[0, 1]` and returns how many
+    /// values were outside it (NaN counts as outside and becomes 0).
+    pub fn clip_to_unit(&mut self) -> u64 {
+        let mut clipped = 0u64;
+        for p in &mut self.planes {
+            p.mapv_inplace(|v| {
+                if (0.0..=1.0).contains(&v) {
+                    v
+                } else {
+                    clipped += 1;
+                    if v > 1.0 { 1.0 } else { 0.0 }
+                }
+            });
+        }
+        clipped
+    }
+
     /// A grey image.
     pub fn gray(plane: Plane) -> Self {
         Image {

@@ -38,6 +38,7 @@
 //! runs in well under a minute on two cores; [`Scale::Full`] uses
 //! paper-sized images; [`Scale::Quick`] is for tests.
 
+pub mod ctx;
 pub mod figures;
 pub mod measures;
 pub mod output;
@@ -50,5 +51,6 @@ pub mod setup;
 pub mod sheet;
 pub mod table;
 
-pub use run::{Ctx, Summary, reproduce};
+pub use ctx::{Ctx, NoProgress, Progress};
+pub use run::{Summary, reproduce};
 pub use setup::{Scale, Settings};

@@ -3,44 +3,12 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-
 use ipsf_core::{Error, Result};
 
+use crate::ctx::{Ctx, Progress};
 use crate::figures;
 use crate::report::{Report, Section};
 use crate::setup::{Scale, Settings};
-
-/// What a figure function gets: where to write and how large to run.
-pub struct Ctx<'a> {
-    out: &'a Path,
-    /// The run's settings.
-    pub settings: Settings,
-    bar: ProgressBar,
-}
-
-impl Ctx<'_> {
-    /// The path of output file `name` in the output folder.
-    pub fn path(&self, name: &str) -> PathBuf {
-        self.out.join(name)
-    }
-
-    /// Advances the progress bar by one step of work.
-    pub fn tick(&self) {
-        self.bar.inc(1);
-    }
-
-    /// Adds `n` steps to the progress bar's length (a figure announces its
-    /// work when it knows it).
-    pub fn announce(&self, n: u64) {
-        self.bar.inc_length(n);
-    }
-
-    /// Shows which figure is running.
-    pub fn status(&self, msg: &str) {
-        self.bar.set_message(msg.to_string());
-    }
-}
 
 /// The result of [`reproduce`].
 #[derive(Debug)]
@@ -55,14 +23,14 @@ pub struct Summary {
     pub timings: Vec<(&'static str, Duration)>,
 }
 
-/// Runs every figure into `out` (created if missing) and writes
-/// `report.html` there. Existing files of the same names are replaced
+/// Runs every figure into `out` (created if missing), reporting progress to
+/// `progress`, and writes `report.html` there. Existing files of the same names are replaced
 /// atomically; other files are left alone.
 ///
 /// # Errors
 /// [`Error::Io`] if the folder cannot be created or a file cannot be
 /// written; errors of the simulator or the deblurring methods are passed on.
-pub fn reproduce(out: &Path, settings: Settings) -> Result<Summary> {
+pub fn reproduce(out: &Path, settings: Settings, progress: &dyn Progress) -> Result<Summary> {
     let start = Instant::now();
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     if !out.is_dir() {
@@ -71,17 +39,7 @@ pub fn reproduce(out: &Path, settings: Settings) -> Result<Summary> {
             std::io::Error::new(std::io::ErrorKind::NotADirectory, "not a directory"),
         ));
     }
-    let bar = if settings.progress {
-        ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr())
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} {msg}")
-            .expect("the template is valid"),
-    );
-    bar.enable_steady_tick(Duration::from_millis(200));
-    let ctx = Ctx { out, settings, bar };
+    let ctx = Ctx::new(out, settings, progress);
     let mut sections = Vec::new();
     let mut timings = Vec::new();
     for (name, fig) in figures::ALL {
@@ -90,7 +48,6 @@ pub fn reproduce(out: &Path, settings: Settings) -> Result<Summary> {
         sections.push(fig(&ctx)?);
         timings.push((*name, t0.elapsed()));
     }
-    ctx.bar.finish_and_clear();
     let elapsed = start.elapsed();
     let report = Report {
         title: "ipsf: the paper's results, reproduced".into(),

@@ -40,18 +40,12 @@ pub enum Scale {
 pub struct Settings {
     /// Image sizes and sampling densities.
     pub scale: Scale,
-    /// Show progress bars (they are drawn only when standard error is a
-    /// terminal in any case).
-    pub progress: bool,
 }
 
 impl Settings {
-    /// Settings for a scale, with progress bars.
+    /// Settings for a scale.
     pub fn new(scale: Scale) -> Self {
-        Settings {
-            scale,
-            progress: true,
-        }
+        Settings { scale }
     }
 
     /// Side of the square simulated images, px.

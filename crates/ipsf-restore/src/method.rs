@@ -209,3 +209,73 @@ pub enum Solver {
     /// Richardson-Lucy with this many iterations.
     RichardsonLucy(usize),
 }
+
+/// Richardson-Lucy iterations when none are given.
+pub const DEFAULT_RL_ITERATIONS: usize = 30;
+
+impl Method {
+    /// The method that `ipsf deblur`'s `--method`, `--nsr`, `--noise-sigma`
+    /// and `--iterations` name (the Python package's keyword arguments are
+    /// the same), so both front ends resolve them in one place:
+    ///
+    /// - `nsr` alone selects the Wiener filter with that constant ratio (the
+    ///   paper's method); it is refused with any other method;
+    /// - otherwise `kind` (default [`MethodKind::HyperLaplacian`]) with the
+    ///   noise sigma when given, else [`Noise::Estimate`];
+    /// - Richardson-Lucy runs `iterations` (default
+    ///   [`DEFAULT_RL_ITERATIONS`]).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming `nsr`, `noise-sigma` or `iterations` for a
+    /// value out of range or `nsr` with a method other than Wiener.
+    pub fn from_flags(
+        kind: Option<MethodKind>,
+        nsr: Option<f64>,
+        noise_sigma: Option<f64>,
+        iterations: Option<i64>,
+    ) -> Result<Method> {
+        let kind = match (kind, nsr) {
+            (Some(k), _) => k,
+            (None, Some(_)) => MethodKind::Wiener,
+            (None, None) => MethodKind::default(),
+        };
+        let noise = match noise_sigma {
+            Some(s) if !(s.is_finite() && s >= 0.0) => {
+                return Err(Error::invalid(
+                    "noise-sigma",
+                    format!("must be a finite number >= 0, got {s}"),
+                ));
+            }
+            Some(s) => Noise::Sigma(s),
+            None => Noise::Estimate,
+        };
+        let iterations = match iterations {
+            None => DEFAULT_RL_ITERATIONS,
+            Some(n) if n >= 1 => n as usize,
+            Some(n) => {
+                return Err(Error::invalid(
+                    "iterations",
+                    format!("must be at least 1, got {n}"),
+                ));
+            }
+        };
+        match nsr {
+            Some(x) if !(x.is_finite() && x >= 0.0) => Err(Error::invalid(
+                "nsr",
+                format!("must be a finite number >= 0, got {x}"),
+            )),
+            Some(_) if noise_sigma.is_some() => Err(Error::invalid(
+                "nsr",
+                "give either nsr or noise-sigma, not both",
+            )),
+            Some(_) if kind != MethodKind::Wiener => Err(Error::invalid(
+                "nsr",
+                "applies to the wiener method only; use noise-sigma",
+            )),
+            Some(x) => Ok(Method::Wiener {
+                nsr: WienerNsr::Constant(x),
+            }),
+            None => Ok(kind.with_noise(noise, iterations)),
+        }
+    }
+}

@@ -20,7 +20,7 @@ use ipsf_sim::{Depth, Motion, Noise, Object, Region, RenderOptions, Scene, Textu
 use crate::pipeline::trial;
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, Verdict, fmt_num};
-use crate::run::Ctx;
+use crate::ctx::Ctx;
 use crate::scenes::{CHAR_HEIGHT_FRACTION, NOISE_SEED, corner_radius_px};
 use crate::setup::thin_focus_mm;
 use crate::sheet::{Sheet, Tile, Tone, write_sheet};

@@ -14,7 +14,7 @@ use ipsf_psf::ipsf::{LinearMotion, ipsf_analytic};
 use crate::measures::{anisotropy, elongation, pad_to, relative_l1};
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, Verdict, fmt_num};
-use crate::run::Ctx;
+use crate::ctx::Ctx;
 use crate::sheet::{Sheet, Tile, write_sheet};
 use crate::table::Table;
 

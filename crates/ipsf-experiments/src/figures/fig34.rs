@@ -20,7 +20,7 @@ use crate::figures::fig2::ipsf;
 use crate::measures::pad_to;
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, fmt_num};
-use crate::run::Ctx;
+use crate::ctx::Ctx;
 use crate::table::Table;
 
 /// The speed ratios of the paper's Figs. 3 and 4.

@@ -17,7 +17,7 @@ use ipsf_optics::config::CaptureMode;
 use crate::pipeline::{METHODS, Trial, best_shift, trial};
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, Verdict, fmt_num};
-use crate::run::Ctx;
+use crate::ctx::Ctx;
 use crate::scenes::{SIX_MOTIONS, characters, motion};
 use crate::sheet::{Sheet, Tile, write_sheet};
 use crate::table::Table;

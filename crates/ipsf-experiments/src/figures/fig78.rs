@@ -18,7 +18,7 @@ use crate::figures::fig2::mu_grid;
 use crate::pipeline::{Trial, trial};
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, Verdict, fmt_num};
-use crate::run::Ctx;
+use crate::ctx::Ctx;
 use crate::scenes::{characters, motion};
 use crate::sheet::{Sheet, Tile, write_sheet};
 use crate::table::Table;

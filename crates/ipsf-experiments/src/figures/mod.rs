@@ -4,7 +4,7 @@
 use ipsf_core::Result;
 
 use crate::report::Section;
-use crate::run::Ctx;
+use crate::ctx::Ctx;
 
 pub mod fig10;
 pub mod fig11;

@@ -19,7 +19,7 @@ use ipsf_sim::{Noise, apply_noise, simulate};
 use crate::pipeline::{Trial, trial_of};
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, fmt_num};
-use crate::run::Ctx;
+use crate::ctx::Ctx;
 use crate::scenes::{NOISE_SEED, characters, motion};
 use crate::table::Table;
 
