@@ -305,7 +305,7 @@ fn csv(k: &Kernel) -> String {
 }
 
 /// The PNG rendering: `(k / max k)^(1/3)` in `[0, 1]`.
-fn rendering(k: &Kernel) -> ipsf::core::Plane {
+pub(crate) fn rendering(k: &Kernel) -> ipsf::core::Plane {
     let max = k.iter().copied().fold(0.0, f64::max);
     k.mapv(|v| {
         if max > 0.0 {

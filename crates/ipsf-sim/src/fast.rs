@@ -880,10 +880,7 @@ fn convolve_slabs(
     let mut slab = fft.spectrum();
     let top = (plan.max_radius_px / dr).round() as usize;
     let mut any = false;
-    for node in 0..nodes {
-        if !used[node] {
-            continue;
-        }
+    for (node, _) in used.iter().enumerate().filter(|(_, u)| **u) {
         any = true;
         // Row i of the padded slab: the working row, then zeros.
         fft.forward(
