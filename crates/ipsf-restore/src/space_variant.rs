@@ -778,6 +778,7 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
         let run = RunOptions {
             fill: Some(fill),
             progress: None,
+            weights: None,
         };
         for i in 0..gr {
             let (y0, wy) = ay.support(i, h, 0);

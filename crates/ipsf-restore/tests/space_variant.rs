@@ -34,7 +34,9 @@ fn random_kernel(n: usize, rng: &mut ChaCha8Rng) -> Array2<f64> {
 
 fn random_field(frame: (usize, usize), grid: (usize, usize), n: usize, seed: u64) -> KernelField {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let ks = (0..grid.0 * grid.1).map(|_| random_kernel(n, &mut rng)).collect();
+    let ks = (0..grid.0 * grid.1)
+        .map(|_| random_kernel(n, &mut rng))
+        .collect();
     KernelField::new(frame, grid, ks).unwrap()
 }
 
@@ -95,7 +97,10 @@ fn forward_model_matches_slow_direct_reference() {
             want += &convolve_circular_direct(wx.view(), field.kernel(i, j).array().view());
         }
     }
-    assert!(wsum.iter().all(|&v| (v - 1.0).abs() < 1e-12), "windows are not a partition of unity");
+    assert!(
+        wsum.iter().all(|&v| (v - 1.0).abs() < 1e-12),
+        "windows are not a partition of unity"
+    );
     let a = SpaceVariantBlur::<f64>::new(&field, Boundary::Circular, 0);
     let mut got = vec![0.0; frame.0 * frame.1];
     a.apply(x.as_slice().unwrap(), &mut got);
@@ -179,7 +184,12 @@ fn band_psnr(a: &Plane, b: &Plane, m: usize, cols: &[usize]) -> f64 {
 #[test]
 fn two_kernel_field_has_no_seam() {
     let (h, w) = (96, 192);
-    let field = KernelField::new((h, w), (1, 2), vec![streak(3.0, 1.0, 15), streak(1.0, 3.0, 15)]).unwrap();
+    let field = KernelField::new(
+        (h, w),
+        (1, 2),
+        vec![streak(3.0, 1.0, 15), streak(1.0, 3.0, 15)],
+    )
+    .unwrap();
     let sharp = {
         let a = dead_leaves(192, 8);
         a.slice(s![..h, ..]).to_owned()
@@ -198,9 +208,18 @@ fn two_kernel_field_has_no_seam() {
         },
     ] {
         let x = sv.run(&blurred, &method, &|_, _| {}).unwrap();
-        let (pb, pr) = (band_psnr(&x, &sharp, m, &band), band_psnr(&x, &sharp, m, &rest));
-        eprintln!("{method:?}: band {pb:.2} dB, rest {pr:.2} dB, blurred {:.2}", psnr(&blurred, &sharp));
-        assert!(pb >= pr - 0.3, "{method:?}: band {pb:.2} dB vs rest {pr:.2} dB");
+        let (pb, pr) = (
+            band_psnr(&x, &sharp, m, &band),
+            band_psnr(&x, &sharp, m, &rest),
+        );
+        eprintln!(
+            "{method:?}: band {pb:.2} dB, rest {pr:.2} dB, blurred {:.2}",
+            psnr(&blurred, &sharp)
+        );
+        assert!(
+            pb >= pr - 0.3,
+            "{method:?}: band {pb:.2} dB vs rest {pr:.2} dB"
+        );
     }
 }
 
@@ -210,16 +229,24 @@ fn bad_fields_name_the_cell() {
     let ok = streak(1.0, 1.0, 5);
     let e = KernelField::new((20, 20), (1, 2), vec![ok.clone(), streak(1.0, 1.0, 7)]).unwrap_err();
     let m = e.to_string();
-    assert!(m.contains("row 0, column 1") && m.contains("one size") && !m.contains('\n'), "{m}");
+    assert!(
+        m.contains("row 0, column 1") && m.contains("one size") && !m.contains('\n'),
+        "{m}"
+    );
     let e = KernelField::new((20, 20), (2, 1), vec![ok.clone(), &ok * 0.9]).unwrap_err();
     let m = e.to_string();
-    assert!(m.contains("row 1, column 0") && m.contains("sum to 1"), "{m}");
+    assert!(
+        m.contains("row 1, column 0") && m.contains("sum to 1"),
+        "{m}"
+    );
     let e = KernelField::new((20, 20), (2, 2), vec![ok.clone(); 3]).unwrap_err();
     assert!(e.to_string().contains("needs 4 kernels"), "{e}");
 }
 
 fn camera(name: &str) -> ipsf_optics::Camera {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/cameras").join(name);
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples/cameras")
+        .join(name);
     ipsf_optics::Camera::from_file(&path).unwrap()
 }
 
@@ -229,10 +256,13 @@ fn camera(name: &str) -> ipsf_optics::Camera {
 fn telecentric_camera_gives_one_static_kernel() {
     use ipsf_psf::{LinearMotion, Sizing, ipsf_analytic};
     let cam = camera("paper_telecentric.toml");
-    let f = ipsf_restore::space_variant::camera_kernel_field(&cam, (512, 512), (4, 4), None).unwrap();
+    let f =
+        ipsf_restore::space_variant::camera_kernel_field(&cam, (512, 512), (4, 4), None).unwrap();
     assert_eq!(f.grid(), (1, 1));
     let r = cam.kernel_radius_px(cam.focus_mm());
-    let want = ipsf_analytic(&LinearMotion::static_point(r), &Sizing::auto()).unwrap().kernel;
+    let want = ipsf_analytic(&LinearMotion::static_point(r), &Sizing::auto())
+        .unwrap()
+        .kernel;
     assert_eq!(f.kernel(0, 0).array(), &want);
 }
 
@@ -277,14 +307,19 @@ fn perspective_camera_field_has_radial_mu() {
 #[test]
 fn camera_whose_kernels_are_too_large_is_refused() {
     let text = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/cameras/thin_camera_sweep.toml"),
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../examples/cameras/thin_camera_sweep.toml"),
     )
     .unwrap()
     .replace("width_px = 640", "width_px = 16000")
     .replace("height_px = 480", "height_px = 12000")
     .replace("sweep_distance_mm = 50.0", "sweep_distance_mm = 250.0");
     let cam = ipsf_optics::Camera::from_toml_str(&text, "big.toml").unwrap();
-    let e = ipsf_restore::space_variant::camera_kernel_field(&cam, (12000, 16000), (4, 4), None).unwrap_err();
+    let e = ipsf_restore::space_variant::camera_kernel_field(&cam, (12000, 16000), (4, 4), None)
+        .unwrap_err();
     let m = e.to_string();
-    assert!(m.contains("cell (row 0, column 0)") && m.contains("mu =") && !m.contains('\n'), "{m}");
+    assert!(
+        m.contains("cell (row 0, column 0)") && m.contains("mu =") && !m.contains('\n'),
+        "{m}"
+    );
 }
