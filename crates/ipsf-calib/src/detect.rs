@@ -71,7 +71,7 @@ pub fn detect_fiducials(shot: &Plane, layout: &Layout) -> Result<Fiducials, Cali
     let discs: Vec<Blob> = blobs.into_iter().filter_map(|b| b.disc()).collect();
     let disc_like = discs.len();
     let mut cand = discs;
-    cand.sort_by(|a, b| b.area.cmp(&a.area));
+    cand.sort_by_key(|b| std::cmp::Reverse(b.area));
     // Black patches can pass the disc test and outnumber the fiducials.
     cand.truncate(MAX_CANDIDATES);
     // Expected geometry, in cells.
@@ -315,9 +315,8 @@ fn components(mask: &[bool], w: usize, h: usize) -> Vec<Moments> {
         }
     }
     let mut acc: Vec<Moments> = vec![Moments::default(); runs.len()];
-    for i in 0..runs.len() {
+    for (i, &(y, s, e)) in runs.iter().enumerate() {
         let root = find(&mut parent, i);
-        let (y, s, e) = runs[i];
         let m = &mut acc[root];
         if m.n == 0 {
             (m.x0, m.x1, m.y0, m.y1) = (s, e - 1, y, y);

@@ -95,7 +95,10 @@ impl Homography {
 
 /// A similarity (as 3 x 3) moving the points' centroid to 0 and their mean
 /// distance to sqrt 2, and the moved points.
-fn normaliser(p: &[(f64, f64)]) -> Option<([f64; 9], Vec<(f64, f64)>)> {
+/// A 3 x 3 matrix and the points it moved.
+type Normalised = ([f64; 9], Vec<(f64, f64)>);
+
+fn normaliser(p: &[(f64, f64)]) -> Option<Normalised> {
     let n = p.len() as f64;
     let (mx, my) = p
         .iter()

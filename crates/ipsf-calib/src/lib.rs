@@ -31,6 +31,9 @@
 //!   well: the registration fixes it (from the fiducial centroids, which a
 //!   centrosymmetric blur does not move).
 
+// `!(x > t)` is how the checks here say "not above t, or NaN".
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod detect;
 pub mod estimate;
 pub mod geometry;
