@@ -102,6 +102,7 @@ pub fn deblur_with_progress(
             let run = RunOptions {
                 fill: Some(fill),
                 progress: Some(progress),
+                weights: None,
             };
             planes.push(whole.solve(plane, &solver, &run));
             continue;
@@ -116,6 +117,7 @@ pub fn deblur_with_progress(
         let run = RunOptions {
             fill: Some(fill),
             progress: None,
+            weights: None,
         };
         for ty in &ys {
             for tx in &xs {

@@ -22,6 +22,15 @@ pub struct RunOptions<'a> {
     pub fill: Option<f32>,
     /// `progress(done, total)`, called as iterations complete. By default none.
     pub progress: Option<&'a (dyn Fn(usize, usize) + Sync)>,
+    /// Per-pixel data weights in `[0, 1]` on the image frame (the plane's
+    /// shape; values outside `[0, 1]` are clamped): 0 marks a pixel as
+    /// unknown (e.g. saturated), fractions weight its data term (e.g. by
+    /// inverse noise variance, scaled to at most 1). Pixels beyond the frame
+    /// are always unknown. Used by the sparse prior
+    /// ([`Solver::Sparse`]); the Wiener filter and Richardson-Lucy refuse
+    /// weights ([`Deconvolver::run_with`] errors, [`Deconvolver::solve`]
+    /// panics). By default every frame pixel has weight 1.
+    pub weights: Option<&'a Plane>,
 }
 
 /// A deconvolver planned for one image shape, one kernel and one boundary
@@ -153,6 +162,26 @@ impl<T: Real> Deconvolver<T> {
                 ),
             ));
         }
+        if let Some(wt) = opts.weights {
+            if !matches!(method, Method::HyperLaplacian { .. } | Method::Tv { .. }) {
+                return Err(Error::invalid(
+                    "weights",
+                    "data weights apply to the hyper-laplacian and tv methods only",
+                ));
+            }
+            if wt.dim() != self.shape {
+                return Err(Error::invalid(
+                    "weights",
+                    format!(
+                        "are {} x {}, the image is {} x {}",
+                        wt.nrows(),
+                        wt.ncols(),
+                        self.shape.0,
+                        self.shape.1
+                    ),
+                ));
+            }
+        }
         let sigma = method.sigma_for(plane);
         let solver = method.solver(plane, &self.kernel, sigma);
         Ok(self.solve(plane, &solver, opts))
@@ -161,16 +190,24 @@ impl<T: Real> Deconvolver<T> {
     /// Runs `solver` (every parameter fixed) on one channel.
     ///
     /// # Panics
-    /// If `plane` is not of the planned shape.
+    /// If `plane` (or `opts.weights`) is not of the planned shape, or weights
+    /// are given to a solver other than [`Solver::Sparse`].
     pub fn solve(&self, plane: &Plane, solver: &Solver, opts: &RunOptions) -> Plane {
         self.check(plane);
+        if let Some(wt) = opts.weights {
+            self.check(wt);
+            assert!(
+                matches!(solver, Solver::Sparse(_)),
+                "data weights apply to the sparse prior only"
+            );
+        }
         let grid = self.grid(self.gap(solver));
         let fill = opts.fill.unwrap_or_else(|| mean(plane) as f32);
         let none = |_: usize, _: usize| {};
         let progress = opts.progress.unwrap_or(&none);
         match solver {
             Solver::Wiener(nsr) => grid.wiener(plane, *nsr, fill),
-            Solver::Sparse(p) => grid.sparse_prior(plane, p, fill, progress),
+            Solver::Sparse(p) => grid.sparse_prior(plane, p, fill, opts.weights, progress),
             Solver::RichardsonLucy(n) => grid.richardson_lucy(plane, *n, fill, progress),
         }
     }

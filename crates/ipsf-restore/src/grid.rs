@@ -269,11 +269,26 @@ impl<T: Real> Grid<T> {
         plane: &Plane,
         p: &SparseParams,
         fill: f32,
+        weights: Option<&Plane>,
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Plane {
         self.check(plane);
         let (h, w) = (self.fft.height(), self.fft.width());
         let y = self.padded(plane, fill);
+        // Data weights on the padded grid: the caller's inside the frame (1
+        // by default), 0 beyond it (unknown pixels).
+        let m = self.padded_weights(weights);
+        // M y, the masked data, for the right-hand side of the masked x-step.
+        let my: Vec<T> = m
+            .as_ref()
+            .map(|m| m.iter().zip(&y).map(|(&a, &b)| a * b).collect())
+            .unwrap_or_default();
+        let mut kty = vec![T::zero(); if m.is_some() { h * w } else { 0 }];
+        if m.is_some() {
+            let mut sp = self.fft.spectrum();
+            self.convolve_padded(&my, &mut kty, &mut sp, true);
+        }
+        let mut cg = m.as_ref().map(|_| CgBuffers::new(h * w));
         // conj(H) Y, column-major.
         let mut hty = self.fft.spectrum();
         self.spectral_data_term(&y, &mut hty);
@@ -350,6 +365,15 @@ impl<T: Real> Grid<T> {
                     |v| v,
                 );
                 done += 1;
+                if let (Some(m), Some(cg)) = (&m, cg.as_mut()) {
+                    // The Fourier solve above treats the re-predicted
+                    // observations as data; a few preconditioned CG steps
+                    // on the masked normal equations
+                    // (K^T M K + kappa D^T D) x = K^T M y + kappa D^T w
+                    // (Reeves 2005; Almeida and Figueiredo 2013) make only
+                    // the weighted pixels constrain x.
+                    self.masked_cg(&mut x, m, &kty, &wx, &wy, kappa, &h2, cg, &mut spec);
+                }
                 if masked && done < total {
                     self.convolve_padded(&x, &mut kx, &mut spec, false);
                     y.par_chunks_mut(w)
@@ -371,6 +395,150 @@ impl<T: Real> Grid<T> {
         self.crop(&x)
     }
 
+    /// The caller's data weights on the padded grid, row-major: `weights`
+    /// (clamped to `[0, 1]`) inside the frame, 0 beyond it; `None` without
+    /// weights. (Without weights the padded pixels are still unknowns, by
+    /// re-prediction, which keeps the solve local enough to tile; the CG
+    /// steps of the weighted solve use global inner products, so weighted
+    /// runs are not tile-invariant.)
+    fn padded_weights(&self, weights: Option<&Plane>) -> Option<Vec<T>> {
+        let weights = weights?;
+        let (h, w) = (self.fft.height(), self.fft.width());
+        let (oy, ox, ih, iw) = (
+            self.geom.y.off,
+            self.geom.x.off,
+            self.geom.y.n,
+            self.geom.x.n,
+        );
+        let mut m = vec![T::zero(); h * w];
+        m.par_chunks_mut(w).enumerate().for_each(|(i, row)| {
+            if i < oy || i >= oy + ih {
+                return;
+            }
+            for j in 0..iw {
+                let v = weights[[i - oy, j]].clamp(0.0, 1.0);
+                row[ox + j] = T::of32(v);
+            }
+        });
+        Some(m)
+    }
+
+    /// `out = K^T (m . K x) + kappa D^T D x` on the padded grid, with `D^T D`
+    /// the circular 5-point negative Laplacian (the adjoint of the forward
+    /// differences composed with them).
+    fn masked_normal(
+        &self,
+        x: &[T],
+        m: &[T],
+        kappa: T,
+        out: &mut [T],
+        tmp: &mut Vec<T>,
+        spec: &mut Spectrum<T>,
+    ) {
+        let (h, w) = (self.fft.height(), self.fft.width());
+        self.convolve_padded(x, tmp, spec, false);
+        tmp.par_iter_mut().zip(m).for_each(|(t, &mv)| *t *= mv);
+        let src = std::mem::take(tmp);
+        self.convolve_padded(&src, out, spec, true);
+        *tmp = src;
+        let four = T::of64(4.0);
+        out.par_chunks_mut(w).enumerate().for_each(|(i, o)| {
+            let row = &x[i * w..(i + 1) * w];
+            let up = &x[((i + h - 1) % h) * w..((i + h - 1) % h + 1) * w];
+            let down = &x[((i + 1) % h) * w..((i + 1) % h + 1) * w];
+            for j in 0..w {
+                let l = row[if j == 0 { w - 1 } else { j - 1 }];
+                let r = row[if j + 1 == w { 0 } else { j + 1 }];
+                o[j] += kappa * (four * row[j] - l - r - up[j] - down[j]);
+            }
+        });
+    }
+
+    /// `z = F^-1 [F r / (|H|^2 + kappa L)]`: the exact inverse of the
+    /// unmasked normal operator, the preconditioner of [`Grid::masked_cg`].
+    fn precondition(&self, r: &[T], kappa: T, h2: &[T], z: &mut [T], spec: &mut Spectrum<T>) {
+        let (h, w) = (self.fft.height(), self.fft.width());
+        let (ly, lx) = (&self.ly, &self.lx);
+        self.fft.filter(
+            |i, row| row.copy_from_slice(&r[i * w..(i + 1) * w]),
+            |j0, data| {
+                let b2 = &h2[j0 * h..j0 * h + data.len()];
+                for (b, col) in data.chunks_exact_mut(h).enumerate() {
+                    let lxv = lx[j0 + b];
+                    for (u, d) in col.iter_mut().enumerate() {
+                        let den = b2[b * h + u] + kappa * (ly[u] + lxv);
+                        *d = if den > T::zero() { *d / den } else { *d };
+                    }
+                }
+            },
+            spec,
+            self.full_crop(),
+            z,
+            |v| v,
+        );
+    }
+
+    /// [`MASKED_CG_STEPS`] preconditioned conjugate-gradient steps (warm
+    /// start `x`) on the half-quadratic x-step with a weighted data term,
+    /// `(K^T M K + kappa D^T D) x = K^T M y + kappa D^T w`, `kty = K^T M y`.
+    #[allow(clippy::too_many_arguments)]
+    fn masked_cg(
+        &self,
+        x: &mut [T],
+        m: &[T],
+        kty: &[T],
+        wx: &[T],
+        wy: &[T],
+        kappa: T,
+        h2: &[T],
+        cg: &mut CgBuffers<T>,
+        spec: &mut Spectrum<T>,
+    ) {
+        let (h, w) = (self.fft.height(), self.fft.width());
+        let CgBuffers { r, z, p, q, tmp } = cg;
+        // r = b - A x, b = K^T M y + kappa (Dx^T wx + Dy^T wy).
+        self.masked_normal(x, m, kappa, q, tmp, spec);
+        r.par_chunks_mut(w).enumerate().for_each(|(i, rr)| {
+            let rx = &wx[i * w..(i + 1) * w];
+            let ry = &wy[i * w..(i + 1) * w];
+            let up = (i + h - 1) % h;
+            let ryu = &wy[up * w..(up + 1) * w];
+            for j in 0..w {
+                let left = rx[if j == 0 { w - 1 } else { j - 1 }];
+                let dtw = left - rx[j] + ryu[j] - ry[j];
+                let k = i * w + j;
+                rr[j] = kty[k] + kappa * dtw - q[k];
+            }
+        });
+        self.precondition(r, kappa, h2, z, spec);
+        p.copy_from_slice(z);
+        let mut rz = dot(r, z, w);
+        for _ in 0..MASKED_CG_STEPS {
+            if rz <= 0.0 {
+                break;
+            }
+            self.masked_normal(p, m, kappa, q, tmp, spec);
+            let pq = dot(p, q, w);
+            if pq <= 0.0 {
+                break;
+            }
+            let a = T::of64(rz / pq);
+            x.par_iter_mut()
+                .zip(&*p)
+                .for_each(|(xv, &pv)| *xv += a * pv);
+            r.par_iter_mut()
+                .zip(&*q)
+                .for_each(|(rv, &qv)| *rv -= a * qv);
+            self.precondition(r, kappa, h2, z, spec);
+            let rz_new = dot(r, z, w);
+            let b = T::of64(rz_new / rz);
+            rz = rz_new;
+            p.par_iter_mut()
+                .zip(&*z)
+                .for_each(|(pv, &zv)| *pv = zv + b * *pv);
+        }
+    }
+
     /// The Wiener filter's impulse response on the padded grid (row-major,
     /// origin at index 0): the inverse FFT of `conj(H) / (|H|^2 + NSR)`.
     pub(crate) fn impulse_response(&self, nsr: Nsr) -> Vec<T> {
@@ -387,4 +555,46 @@ impl<T: Real> Grid<T> {
         self.fft.inverse(&mut spec, &mut out);
         out
     }
+}
+
+/// Conjugate-gradient steps per x-step of the masked sparse prior. Each
+/// costs three FFT pairs; the Fourier solve before them is the unmasked
+/// answer, so a few steps suffice.
+pub(crate) const MASKED_CG_STEPS: usize = 3;
+
+/// Work arrays of [`Grid::masked_cg`] (padded size each).
+struct CgBuffers<T> {
+    r: Vec<T>,
+    z: Vec<T>,
+    p: Vec<T>,
+    q: Vec<T>,
+    tmp: Vec<T>,
+}
+
+impl<T: Real> CgBuffers<T> {
+    fn new(n: usize) -> Self {
+        let z = || vec![T::zero(); n];
+        CgBuffers {
+            r: z(),
+            z: z(),
+            p: z(),
+            q: z(),
+            tmp: z(),
+        }
+    }
+}
+
+/// `sum a b` in `f64`, row by row then in order (independent of threads).
+fn dot<T: Real>(a: &[T], b: &[T], w: usize) -> f64 {
+    let rows: Vec<f64> = a
+        .par_chunks(w)
+        .zip(b.par_chunks(w))
+        .map(|(x, y)| {
+            x.iter()
+                .zip(y)
+                .map(|(&u, &v)| u.to_f64() * v.to_f64())
+                .sum()
+        })
+        .collect();
+    rows.iter().sum()
 }

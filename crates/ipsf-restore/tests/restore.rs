@@ -440,3 +440,50 @@ fn planned_deconvolver_and_deblur_agree() {
         }
     }
 }
+
+/// Data weights mark pixels as unknown: with a block of the capture
+/// overwritten (saturated to 1) and given weight 0, the default method's
+/// result in the ring 1-10 px around that block beats, by more than 3 dB,
+/// the run where the corrupted pixels count as data (measured 23.90 vs
+/// 19.79 dB); data weights given to Wiener are refused.
+#[test]
+fn zero_weights_make_corrupted_pixels_unknown() {
+    use ndarray::s;
+    let k = kern(ipsf_kernel(3.0));
+    let r = k.radius();
+    let sharp = dead_leaves(120 + 2 * r, 91);
+    let truth = crop(&sharp, r);
+    let mut y = add_noise(&convolve_valid(&sharp, k.array()), 0.01, 92);
+    y.slice_mut(s![50..70, 50..70]).fill(1.0);
+    let mut wt = Plane::from_elem(y.dim(), 1.0);
+    wt.slice_mut(s![50..70, 50..70]).fill(0.0);
+    let d = Deconvolver::<f32>::new(y.dim(), &k, Boundary::Reflect).unwrap();
+    let m = Method::HyperLaplacian {
+        noise: Noise::Sigma(0.01),
+    };
+    let plain = d.run(&y, &m).unwrap();
+    let opts = RunOptions {
+        weights: Some(&wt),
+        ..Default::default()
+    };
+    let weighted = d.run_with(&y, &m, &opts).unwrap();
+    // The ring of pixels 1..=10 px outside the corrupted block.
+    let ring = |p: &Plane| -> Plane {
+        let v: Vec<f32> = (40..80)
+            .flat_map(|i| (40..80).map(move |j| (i, j)))
+            .filter(|&(i, j)| !((50..70).contains(&i) && (50..70).contains(&j)))
+            .map(|(i, j)| p[[i, j]])
+            .collect();
+        Plane::from_shape_vec((1, v.len()), v).unwrap()
+    };
+    let (pp, pw) = (
+        psnr(&ring(&plain), &ring(&truth)),
+        psnr(&ring(&weighted), &ring(&truth)),
+    );
+    eprintln!("ring around the corrupted block: plain {pp:.2} dB, weighted {pw:.2} dB");
+    assert!(pw > pp + 3.0, "plain {pp:.2} dB, weighted {pw:.2} dB");
+    let wiener = Method::Wiener {
+        nsr: WienerNsr::Constant(1e-2),
+    };
+    assert!(d.run_with(&y, &wiener, &opts).is_err());
+}
