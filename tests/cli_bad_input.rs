@@ -594,7 +594,6 @@ fn sim_fails(out: &std::process::Output, names: &[&str]) -> String {
 }
 
 #[test]
-#[ignore = "pending: ipsf-sim parse_scene returns Error::Invalid (exit 2, usage) for bad scene file contents, a missing camera file and a corrupt texture file, where the CLI contract is exit 1 (Error::Format / Error::Io); a bad top-level [depth] depth_mm is reported as `scene.toml:: objects[0].depth`"]
 fn simulate_bad_scene_files_exit_1() {
     for text in [
         scene_text("", "").replace(s(&paper_camera()), "missing_cam.toml"),
@@ -774,7 +773,6 @@ fn simulate_nan_negative_zero_absurd_values() {
 }
 
 #[test]
-#[ignore = "pending: src/cmd/simulate.rs --size lacks allow_hyphen_values, so `--size -4` is a clap 'unexpected argument' error that does not name --size"]
 fn simulate_negative_size_names_the_flag() {
     let (out, _d) = simulate_text(&scene_text("", ""), &["--size", "-4"]);
     assert_fails(&out, 2, &["--size"]);
@@ -863,7 +861,6 @@ fn simulate_failed_run_leaves_existing_outputs_untouched() {
 }
 
 #[test]
-#[ignore = "pending: ipsf-sim / src/cmd/simulate.rs overwrite a texture file that is also an output (texture path = out/observed.npy is replaced by the capture)"]
 fn simulate_refuses_an_output_that_is_an_input() {
     let dir = tempfile::tempdir().unwrap();
     let out_dir = dir.path().join("out");
@@ -906,7 +903,6 @@ fn simulate_mu_above_one_warns_and_still_runs() {
 
 #[cfg(unix)]
 #[test]
-#[ignore = "pending: ipsf-sim load_scene reads any file whole (read_to_string); a scene or camera path to /dev/zero grows memory without bound"]
 fn simulate_scene_from_an_endless_file_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let out = ipsf()
