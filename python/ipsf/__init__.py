@@ -35,6 +35,8 @@ __all__ = [
     "psnr",
     "ssim",
     "design",
+    "simulate",
+    "deblur",
     "set_num_threads",
     "get_num_threads",
 ]
@@ -151,3 +153,93 @@ def design(
     as a dict (s_b, R, the focus range, speed limits, for a perspective lens
     the mu map summary, and with ``max_speed_px_per_s`` the sweep needed)."""
     return json.loads(_native.design_json(os.fspath(camera_path), max_speed_px_per_s, depth_mm))
+
+
+def simulate(
+    scene_path: PathLike,
+    seed: Optional[int] = None,
+    noise_sigma: Optional[float] = None,
+    size: Union[None, int, tuple, str] = None,
+) -> dict:
+    """Simulates the capture a scene file describes (``ipsf simulate``).
+
+    ``seed``, ``noise_sigma`` and ``size`` override the scene's, as the
+    command's ``--seed``, ``--noise-sigma`` and ``--size`` do (``size``: N,
+    ``(width, height)`` or ``"WxH"``). Returns a dict with ``observed``
+    (float32, noise included), ``sharp`` (float32 ground truth aligned with
+    the deblurred result), ``kernel`` (float64, the kernel to deblur with),
+    ``mu_map`` (float64, speed ratio per pixel, maximum over the exposure)
+    and ``meta`` (every parameter, as ``meta.json``). A capture with
+    ``mu_max > 1`` gives a warning, as the command does.
+    """
+    # The command line refuses these as usage errors before reading the scene.
+    if seed is not None and int(seed) < 0:
+        raise ValueError(f"seed: must be >= 0, got {seed}")
+    if noise_sigma is not None and not (np.isfinite(noise_sigma) and noise_sigma >= 0):
+        raise ValueError(f"noise_sigma: must be a finite number >= 0, got {noise_sigma}")
+    wh = _size_pair(size)
+    observed, sharp, kern, mu_map, meta = _native.simulate(
+        os.fspath(scene_path), None if seed is None else int(seed),
+        None if noise_sigma is None else float(noise_sigma), wh)
+    meta = json.loads(meta)
+    mu_max = meta.get("mu_max")
+    if mu_max is not None and mu_max > 1.0:
+        warnings.warn(
+            f"mu_max = {mu_max:.3f} > 1: parts of this capture cannot be deblurred well "
+            "with one kernel",
+            stacklevel=2,
+        )
+    return {"observed": observed, "sharp": sharp, "kernel": kern, "mu_map": mu_map, "meta": meta}
+
+
+def _size_pair(size) -> Optional[tuple]:
+    """``size`` as ``(width, height)``: N, (W, H) or "WxH"/"N" as ``--size``."""
+    if size is None:
+        return None
+    if isinstance(size, str):
+        parts = size.lower().split("x")
+        try:
+            vals = [int(p.strip()) for p in parts]
+        except ValueError:
+            raise ValueError(f"size: expected N or WxH with positive integers, got '{size}'") from None
+        if len(vals) == 1:
+            vals = vals * 2
+    elif isinstance(size, (tuple, list)):
+        vals = [int(v) for v in size]
+    else:
+        vals = [int(size)] * 2
+    if len(vals) != 2 or min(vals) <= 0:
+        raise ValueError(f"size: expected N or WxH with positive integers, got {size!r}")
+    return (vals[0], vals[1])
+
+
+def deblur(
+    image: Any,
+    kernel: Any,
+    method: Optional[str] = None,
+    nsr: Optional[float] = None,
+    noise_sigma: Optional[float] = None,
+    iterations: Optional[int] = None,
+    boundary: Optional[str] = None,
+) -> np.ndarray:
+    """Deblurs ``image`` with ``kernel`` (``ipsf deblur``); the same numbers.
+
+    ``method`` is ``"wiener"``, ``"hyper-laplacian"`` (default: sparse
+    gradient prior with its weight set from the noise sigma), ``"tv"`` or
+    ``"richardson-lucy"``; ``nsr`` alone selects Wiener with that constant
+    noise-to-signal ratio; ``noise_sigma`` is the noise standard deviation on
+    the linear [0, 1] scale (estimated from the image when neither is
+    given); ``iterations`` is Richardson-Lucy's count (default 30);
+    ``boundary`` is ``"reflect"`` (default) or ``"circular"``. A kernel that
+    does not sum to 1 is normalised with a warning. The result has the
+    input's shape and dtype, clipped to [0, 1].
+    """
+    img = _float_image(image, "image")
+    k = _float_kernel(kernel)
+    out, clipped, sigma, estimated, normalised = _native.deblur(
+        img, k, method, None if nsr is None else float(nsr),
+        None if noise_sigma is None else float(noise_sigma),
+        None if iterations is None else int(iterations), boundary)
+    if normalised is not None:
+        warnings.warn(f"kernel sums to {normalised}; normalised to 1", stacklevel=2)
+    return _like(out, np.asarray(image))

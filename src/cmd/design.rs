@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use ipsf::optics::{Camera, Capture, Design, DesignQuery, Lens, design, mu_map};
+use ipsf::optics::{Camera, Capture, Design, DesignQuery, DesignReport, Lens, design, mu_map};
 
 /// Arguments of `ipsf design`.
 #[derive(clap::Args, Debug)]
@@ -65,19 +65,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 
     if args.json {
-        let mut value = serde_json::to_value(&d)?;
+        let mut value = serde_json::to_value(DesignReport::new(&args.camera, &camera, &d))?;
         let obj = value
             .as_object_mut()
-            .expect("Design serializes to an object");
-        obj.insert(
-            "camera_file".into(),
-            serde_json::Value::String(args.camera.display().to_string()),
-        );
-        obj.insert("config".into(), serde_json::to_value(camera.config())?);
-        obj.insert(
-            "datasheet_conversions".into(),
-            serde_json::to_value(camera.conversions())?,
-        );
+            .expect("DesignReport serializes to an object");
         if let Some(out) = &args.mu_map {
             obj.insert(
                 "mu_map_file".into(),

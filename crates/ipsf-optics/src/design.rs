@@ -284,6 +284,34 @@ fn required_speed_at_radius(
     Some(hi)
 }
 
+/// What `ipsf design --json` prints (and the Python package's `design`
+/// returns): every field of [`Design`], then the camera file it was read from,
+/// the model configuration and the datasheet conversions that produced it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DesignReport<'a> {
+    /// The design quantities.
+    #[serde(flatten)]
+    pub design: &'a Design,
+    /// The camera file, as the user named it.
+    pub camera_file: String,
+    /// The model fields the camera was built from.
+    pub config: &'a crate::config::CameraConfig,
+    /// Model fields derived from datasheet fields, in conversion order.
+    pub datasheet_conversions: &'a [crate::datasheet::Conversion],
+}
+
+impl<'a> DesignReport<'a> {
+    /// The report of `design` for `camera`, read from `camera_file`.
+    pub fn new(camera_file: &std::path::Path, camera: &'a Camera, design: &'a Design) -> Self {
+        DesignReport {
+            design,
+            camera_file: camera_file.display().to_string(),
+            config: camera.config(),
+            datasheet_conversions: camera.conversions(),
+        }
+    }
+}
+
 /// Computes the [`Design`] of `camera` for `query`.
 ///
 /// Errors: a depth that has no real image during the exposure

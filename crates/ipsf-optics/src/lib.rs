@@ -99,5 +99,5 @@ pub use config::{
     CameraConfig, CaptureConfig, CaptureMode, LensConfig, LensKind, SensorConfig, Sweep,
 };
 pub use datasheet::{CameraFile, Conversion, SENSOR_FORMATS};
-pub use design::{Design, DesignQuery, design, mu_map};
+pub use design::{Design, DesignQuery, DesignReport, design, mu_map};
 pub use lens::{Lens, TelecentricLens, ThinLens};

@@ -16,7 +16,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
 use std::sync::{Arc, RwLock};
 
-use ipsf_core::{Error, Image, Kernel, Limits, Plane};
+use ipsf_core::{Error, Image, Limits, Plane};
 use ndarray::{Array3, ArrayViewD, Axis, Ix2};
 use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyReadonlyArray2, PyReadonlyArrayDyn};
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
@@ -89,6 +89,13 @@ fn get_num_threads() -> usize {
 /// An `(H, W)` or `(H, W, C)` float32 array as an [`Image`] (one plane per
 /// channel), with the name used in error messages.
 fn image_of(a: ArrayViewD<'_, f32>, name: &str) -> ipsf_core::Result<Image> {
+    // The file readers refuse non-finite images; so does this boundary.
+    if let Some(i) = a.iter().position(|v| !v.is_finite()) {
+        return Err(Error::invalid(
+            name,
+            format!("must be finite, element {i} (row-major) is {}", a.iter().nth(i).expect("found")),
+        ));
+    }
     match a.ndim() {
         2 => Ok(Image::gray(
             a.into_dimensionality::<Ix2>()
@@ -133,10 +140,6 @@ fn array_of(py: Python<'_>, image: Image) -> Bound<'_, PyArrayDyn<f32>> {
     out.into_dyn().into_pyarray(py)
 }
 
-/// A kernel array (float64, 2-D) as an owned [`Kernel`].
-fn kernel_of(k: PyReadonlyArray2<'_, f64>) -> Kernel {
-    k.as_array().to_owned()
-}
 
 /// A kernel side from Python (`None`: the whole support).
 fn sizing(size: Option<i64>) -> ipsf_core::Result<ipsf_psf::Sizing> {
@@ -257,22 +260,113 @@ fn design_json(
             depth_mm,
         };
         let d = ipsf_optics::design(&camera, &query)?;
-        let mut value = serde_json::to_value(&d)
-            .map_err(|e| Error::invalid("design", e.to_string()))?;
-        let obj = value
-            .as_object_mut()
-            .expect("Design serializes to an object");
-        obj.insert(
-            "camera_file".into(),
-            serde_json::Value::String(camera_path.display().to_string()),
-        );
-        obj.insert(
-            "config".into(),
-            serde_json::to_value(camera.config())
-                .map_err(|e| Error::invalid("design", e.to_string()))?,
-        );
-        Ok(value.to_string())
+        serde_json::to_string(&ipsf_optics::DesignReport::new(&camera_path, &camera, &d))
+            .map_err(|e| Error::invalid("design", e.to_string()))
     })
+}
+
+/// A simulated capture: `(observed, sharp, kernel, mu_map, meta_json)`, the
+/// arrays `ipsf simulate` writes as `.npy` and its `meta.json`.
+type CaptureArrays<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    String,
+);
+
+/// `ipsf simulate SCENE` in memory, with the command's overrides (`size` is
+/// `(width, height)` in px).
+#[pyfunction]
+#[pyo3(signature = (scene_path, seed=None, noise_sigma=None, size=None))]
+fn simulate<'py>(
+    py: Python<'py>,
+    scene_path: PathBuf,
+    seed: Option<u64>,
+    noise_sigma: Option<f64>,
+    size: Option<(usize, usize)>,
+) -> PyResult<CaptureArrays<'py>> {
+    let capture = run(py, || {
+        let overrides = ipsf_sim::Overrides {
+            seed,
+            noise_sigma,
+            size_px: size,
+        };
+        let loaded = ipsf_sim::load_scene(&scene_path, &overrides)?;
+        ipsf_sim::simulate(&loaded.scene, &loaded.camera)
+    })?;
+    let meta = serde_json::to_string(&capture.meta)
+        .map_err(|e| PyRuntimeError::new_err(format!("ipsf: meta: {e}")))?;
+    Ok((
+        capture.observed.into_pyarray(py),
+        capture.sharp.into_pyarray(py),
+        capture.kernel.into_pyarray(py),
+        capture.mu_map.into_pyarray(py),
+        meta,
+    ))
+}
+
+/// What [`deblur`] returns: the image, the number of values clipped to
+/// `[0, 1]`, the noise sigma per channel (empty when the method uses none),
+/// whether it was estimated, and the kernel's sum when it had to be
+/// normalised.
+type Deblurred<'py> = (Bound<'py, PyArrayDyn<f32>>, u64, Vec<f64>, bool, Option<f64>);
+
+/// `ipsf deblur IN --kernel K [--method M] [--nsr X | --noise-sigma S]
+/// [--iterations N] [--boundary B]` in memory: the same method resolution
+/// ([`ipsf_restore::Method::from_flags`]), kernel normalisation, deblurring
+/// and clipping to `[0, 1]`.
+#[pyfunction]
+#[pyo3(signature = (image, kernel, method=None, nsr=None, noise_sigma=None, iterations=None, boundary=None))]
+#[allow(clippy::too_many_arguments)]
+fn deblur<'py>(
+    py: Python<'py>,
+    image: PyReadonlyArrayDyn<'py, f32>,
+    kernel: PyReadonlyArray2<'py, f64>,
+    method: Option<&str>,
+    nsr: Option<f64>,
+    noise_sigma: Option<f64>,
+    iterations: Option<i64>,
+    boundary: Option<&str>,
+) -> PyResult<Deblurred<'py>> {
+    let parse_err = |what: &str, e: String| PyValueError::new_err(format!("{what}: {e}"));
+    let kind = method
+        .map(|m| m.parse::<ipsf_restore::MethodKind>())
+        .transpose()
+        .map_err(|e| parse_err("method", e))?;
+    let boundary = boundary
+        .map(|b| b.parse::<ipsf_restore::Boundary>())
+        .transpose()
+        .map_err(|e| parse_err("boundary", e))?
+        .unwrap_or_default();
+    let method = ipsf_restore::Method::from_flags(kind, nsr, noise_sigma, iterations)
+        .map_err(to_py)?;
+    let img = image_of(image.as_array(), "image").map_err(to_py)?;
+    let array = kernel.as_array().to_owned();
+    let (out, clipped, report, normalised) = run(py, move || {
+        let (kernel, normalised) = if (array.sum() - 1.0).abs() <= 1e-6 {
+            (ipsf_restore::Kernel::new(array)?, None)
+        } else {
+            let (k, s) = ipsf_restore::Kernel::normalized(array)?;
+            (k, Some(s))
+        };
+        kernel.check_fits(img.dim())?;
+        let opts = ipsf_restore::DeblurOptions {
+            method,
+            boundary,
+            ..Default::default()
+        };
+        let (mut out, report) = ipsf_restore::deblur(&img, &kernel, &opts)?;
+        let clipped = out.clip_to_unit();
+        Ok((out, clipped, report, normalised))
+    })?;
+    Ok((
+        array_of(py, out),
+        clipped,
+        report.noise_sigma,
+        report.estimated,
+        normalised,
+    ))
 }
 
 /// The module `ipsf._native`.
@@ -285,5 +379,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(psnr, m)?)?;
     m.add_function(wrap_pyfunction!(ssim, m)?)?;
     m.add_function(wrap_pyfunction!(design_json, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(deblur, m)?)?;
     Ok(())
 }
