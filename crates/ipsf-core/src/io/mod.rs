@@ -47,8 +47,8 @@ use std::str::FromStr;
 use ndarray::{Array2, ArrayView2, ArrayView3};
 
 pub use atomic::{
-    AtomicWriter, ensure_distinct, write_atomic, write_bytes_atomic, write_json_atomic,
-    write_text_atomic,
+    AtomicWriter, ensure_distinct, remove_pending_temporaries, write_atomic, write_bytes_atomic,
+    write_json_atomic, write_text_atomic,
 };
 pub use npy::{NpyData, NpyDtype, NpyElement, NpyHeader, read_npy_f64, write_npy};
 
