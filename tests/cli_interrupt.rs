@@ -28,7 +28,10 @@ fn sigint_during_reproduce_exits_130_and_leaves_no_temporary_file() {
     // Interrupt once the run is writing its outputs.
     let start = Instant::now();
     while std::fs::read_dir(&out).map(|d| d.count()).unwrap_or(0) < 2 {
-        assert!(start.elapsed() < Duration::from_secs(120), "no output appeared");
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no output appeared"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     let status = Command::new("kill")
@@ -42,6 +45,10 @@ fn sigint_during_reproduce_exits_130_and_leaves_no_temporary_file() {
     let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("ipsf:")).collect();
     assert_eq!(lines.len(), 1, "{err}");
     assert!(lines[0].starts_with("ipsf: interrupted"), "{err}");
-    assert!(hidden_tmp_files(&out).is_empty(), "{:?}", hidden_tmp_files(&out));
+    assert!(
+        hidden_tmp_files(&out).is_empty(),
+        "{:?}",
+        hidden_tmp_files(&out)
+    );
     assert!(!out.join("report.html").exists(), "the run was cut short");
 }

@@ -24,13 +24,20 @@ fn interrupt_removes_the_temporary_file_and_keeps_the_destination() {
     let res = write_atomic(&dest, |w| {
         w.write_all(&[7u8; 4096])?;
         w.flush()?;
-        assert_eq!(hidden_tmp_files(dir.path()).len(), 1, "the write has its temporary file");
+        assert_eq!(
+            hidden_tmp_files(dir.path()).len(),
+            1,
+            "the write has its temporary file"
+        );
         // What the binary's SIGINT handler does, here in the middle of a write.
         assert_eq!(remove_pending_temporaries(), 1);
         assert!(hidden_tmp_files(dir.path()).is_empty());
         w.write_all(&[8u8; 4096])
     });
-    assert!(res.is_err(), "the write must fail once its temporary file is gone");
+    assert!(
+        res.is_err(),
+        "the write must fail once its temporary file is gone"
+    );
     assert_eq!(std::fs::read(&dest).unwrap(), b"old");
     assert!(hidden_tmp_files(dir.path()).is_empty());
     // Finished writes are no longer pending.

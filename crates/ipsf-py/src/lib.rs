@@ -93,7 +93,10 @@ fn image_of(a: ArrayViewD<'_, f32>, name: &str) -> ipsf_core::Result<Image> {
     if let Some(i) = a.iter().position(|v| !v.is_finite()) {
         return Err(Error::invalid(
             name,
-            format!("must be finite, element {i} (row-major) is {}", a.iter().nth(i).expect("found")),
+            format!(
+                "must be finite, element {i} (row-major) is {}",
+                a.iter().nth(i).expect("found")
+            ),
         ));
     }
     match a.ndim() {
@@ -140,7 +143,6 @@ fn array_of(py: Python<'_>, image: Image) -> Bound<'_, PyArrayDyn<f32>> {
     out.into_dyn().into_pyarray(py)
 }
 
-
 /// A kernel side from Python (`None`: the whole support).
 fn sizing(size: Option<i64>) -> ipsf_core::Result<ipsf_psf::Sizing> {
     let limits = Limits::default();
@@ -155,7 +157,10 @@ fn sizing(size: Option<i64>) -> ipsf_core::Result<ipsf_psf::Sizing> {
         Some(n) if n as u64 > limits.max_kernel_side as u64 => {
             return Err(Error::invalid(
                 "size",
-                format!("{n} exceeds the kernel side limit {}", limits.max_kernel_side),
+                format!(
+                    "{n} exceeds the kernel side limit {}",
+                    limits.max_kernel_side
+                ),
             ));
         }
         Some(n) => Some(n as usize),
@@ -310,7 +315,13 @@ fn simulate<'py>(
 /// `[0, 1]`, the noise sigma per channel (empty when the method uses none),
 /// whether it was estimated, and the kernel's sum when it had to be
 /// normalised.
-type Deblurred<'py> = (Bound<'py, PyArrayDyn<f32>>, u64, Vec<f64>, bool, Option<f64>);
+type Deblurred<'py> = (
+    Bound<'py, PyArrayDyn<f32>>,
+    u64,
+    Vec<f64>,
+    bool,
+    Option<f64>,
+);
 
 /// `ipsf deblur IN --kernel K [--method M] [--nsr X | --noise-sigma S]
 /// [--iterations N] [--boundary B]` in memory: the same method resolution
@@ -339,8 +350,8 @@ fn deblur<'py>(
         .transpose()
         .map_err(|e| parse_err("boundary", e))?
         .unwrap_or_default();
-    let method = ipsf_restore::Method::from_flags(kind, nsr, noise_sigma, iterations)
-        .map_err(to_py)?;
+    let method =
+        ipsf_restore::Method::from_flags(kind, nsr, noise_sigma, iterations).map_err(to_py)?;
     let img = image_of(image.as_array(), "image").map_err(to_py)?;
     let array = kernel.as_array().to_owned();
     let (out, clipped, report, normalised) = run(py, move || {

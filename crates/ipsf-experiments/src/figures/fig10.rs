@@ -13,10 +13,10 @@ use ipsf_core::Result;
 use ipsf_optics::config::CaptureMode;
 use ipsf_sim::{Depth, TextureSource};
 
+use crate::ctx::Ctx;
 use crate::pipeline::{METHODS, Trial, trial};
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, Verdict, fmt_num};
-use crate::ctx::Ctx;
 use crate::scenes::{motion, single_object};
 use crate::setup::{FOCUS_MM, TRAVEL_MM};
 use crate::sheet::{Sheet, Tile, write_sheet};

@@ -17,10 +17,10 @@ use ipsf_optics::Camera;
 use ipsf_optics::config::{CaptureMode, LensKind};
 use ipsf_sim::{Depth, Motion, Noise, Object, Region, RenderOptions, Scene, TextureSource};
 
+use crate::ctx::Ctx;
 use crate::pipeline::trial;
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, Verdict, fmt_num};
-use crate::ctx::Ctx;
 use crate::scenes::{CHAR_HEIGHT_FRACTION, NOISE_SEED, corner_radius_px};
 use crate::setup::thin_focus_mm;
 use crate::sheet::{Sheet, Tile, Tone, write_sheet};

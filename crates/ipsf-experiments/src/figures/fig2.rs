@@ -11,10 +11,10 @@ use ipsf_core::Result;
 use ipsf_psf::Sizing;
 use ipsf_psf::ipsf::{LinearMotion, ipsf_analytic};
 
+use crate::ctx::Ctx;
 use crate::measures::{anisotropy, elongation, pad_to, relative_l1};
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, Verdict, fmt_num};
-use crate::ctx::Ctx;
 use crate::sheet::{Sheet, Tile, write_sheet};
 use crate::table::Table;
 

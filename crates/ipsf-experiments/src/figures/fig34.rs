@@ -16,11 +16,11 @@
 
 use ipsf_core::Result;
 
+use crate::ctx::Ctx;
 use crate::figures::fig2::ipsf;
 use crate::measures::pad_to;
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, fmt_num};
-use crate::ctx::Ctx;
 use crate::table::Table;
 
 /// The speed ratios of the paper's Figs. 3 and 4.

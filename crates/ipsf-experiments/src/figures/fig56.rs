@@ -14,10 +14,10 @@ use rayon::prelude::*;
 use ipsf_core::Result;
 use ipsf_optics::config::CaptureMode;
 
+use crate::ctx::Ctx;
 use crate::pipeline::{METHODS, Trial, best_shift, trial};
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, Verdict, fmt_num};
-use crate::ctx::Ctx;
 use crate::scenes::{SIX_MOTIONS, characters, motion};
 use crate::sheet::{Sheet, Tile, write_sheet};
 use crate::table::Table;

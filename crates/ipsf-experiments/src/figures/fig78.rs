@@ -14,11 +14,11 @@ use rayon::prelude::*;
 use ipsf_core::Result;
 use ipsf_optics::config::CaptureMode;
 
+use crate::ctx::Ctx;
 use crate::figures::fig2::mu_grid;
 use crate::pipeline::{Trial, trial};
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, Verdict, fmt_num};
-use crate::ctx::Ctx;
 use crate::scenes::{characters, motion};
 use crate::sheet::{Sheet, Tile, write_sheet};
 use crate::table::Table;

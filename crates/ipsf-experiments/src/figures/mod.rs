@@ -3,8 +3,8 @@
 
 use ipsf_core::Result;
 
-use crate::report::Section;
 use crate::ctx::Ctx;
+use crate::report::Section;
 
 pub mod fig10;
 pub mod fig11;

@@ -16,10 +16,10 @@ use ipsf_core::Result;
 use ipsf_optics::config::CaptureMode;
 use ipsf_sim::{Noise, apply_noise, simulate};
 
+use crate::ctx::Ctx;
 use crate::pipeline::{Trial, trial_of};
 use crate::plot::{Chart, Kind, Series, write_png};
 use crate::report::{Claim, Section, fmt_num};
-use crate::ctx::Ctx;
 use crate::scenes::{NOISE_SEED, characters, motion};
 use crate::table::Table;
 
