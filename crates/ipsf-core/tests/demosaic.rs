@@ -106,10 +106,10 @@ fn mosaic_of(rgb: &[Array2<f64>; 3], cfa: Cfa) -> Plane {
 fn max_diff(img: &Image, want: &[Array2<f64>; 3], border: usize) -> f64 {
     let (h, w) = img.dim();
     let mut worst = 0.0f64;
-    for c in 0..3 {
+    for (plane, want) in img.planes().iter().zip(want) {
         for y in border..h - border {
             for x in border..w - border {
-                worst = worst.max((f64::from(img.planes()[c][[y, x]]) - want[c][[y, x]]).abs());
+                worst = worst.max((f64::from(plane[[y, x]]) - want[[y, x]]).abs());
             }
         }
     }
