@@ -172,9 +172,17 @@ fn metrics_zero_sized_and_mismatched_images() {
 #[test]
 fn metrics_unknown_extension_is_a_usage_error() {
     let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("photo.gif");
+    std::fs::write(&p, b"GIF89a").unwrap();
+    assert_fails(&metrics_with(&p), 2, &["photo.gif", ".gif"]);
+}
+
+#[test]
+fn metrics_truncated_jpeg_is_a_data_error() {
+    let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("photo.jpg");
     std::fs::write(&p, b"\xff\xd8\xff").unwrap();
-    assert_fails(&metrics_with(&p), 2, &["photo.jpg", ".jpg"]);
+    assert_fails(&metrics_with(&p), 1, &["photo.jpg", "JPEG"]);
 }
 
 /// Peak resident memory of the finished children of this process, kB.

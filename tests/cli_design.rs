@@ -151,7 +151,7 @@ fn bad_camera_files_are_refused_naming_the_field() {
     );
     refused(
         ("aperture_mm = 10.0\n", ""),
-        &["lens", "missing field `aperture_mm`"],
+        &["lens.aperture_mm", "missing (or give lens.f_number)"],
     );
     refused(
         ("f1_mm = 60.0", "f1_mm = -60.0"),

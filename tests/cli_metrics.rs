@@ -222,8 +222,8 @@ fn bad_inputs_fail_with_one_line() {
     assert!(e.contains("fake.png"), "{e}");
 
     // Usage errors: unknown extension, crop too large, negative crop.
-    let e = fails(&[&good, &d.join("x.jpg")], &[], 2);
-    assert!(e.contains("'.jpg'"), "{e}");
+    let e = fails(&[&good, &d.join("x.gif")], &[], 2);
+    assert!(e.contains("'.gif'"), "{e}");
     let e = fails(&[&good, &good], &["--crop", "5"], 2);
     assert!(e.contains("--crop 5 leaves 10 x 14 px"), "{e}");
     let out = ipsf()
