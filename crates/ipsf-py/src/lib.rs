@@ -225,6 +225,18 @@ fn levin_kernel<'py>(
     Ok(k.kernel.into_pyarray(py))
 }
 
+/// One metric of two arrays, converted as images once.
+fn metric(
+    py: Python<'_>,
+    reference: PyReadonlyArrayDyn<'_, f32>,
+    test: PyReadonlyArrayDyn<'_, f32>,
+    f: fn(&Image, &Image) -> ipsf_core::Result<f64>,
+) -> PyResult<f64> {
+    let r = image_of(reference.as_array(), "reference").map_err(to_py)?;
+    let t = image_of(test.as_array(), "test").map_err(to_py)?;
+    run(py, || f(&r, &t))
+}
+
 /// PSNR in dB (data range 1) as `ipsf metrics` computes it.
 #[pyfunction]
 fn psnr(
@@ -232,9 +244,7 @@ fn psnr(
     reference: PyReadonlyArrayDyn<'_, f32>,
     test: PyReadonlyArrayDyn<'_, f32>,
 ) -> PyResult<f64> {
-    let r = image_of(reference.as_array(), "reference").map_err(to_py)?;
-    let t = image_of(test.as_array(), "test").map_err(to_py)?;
-    run(py, || ipsf_metrics::psnr(&r, &t))
+    metric(py, reference, test, ipsf_metrics::psnr)
 }
 
 /// Mean SSIM as `ipsf metrics` computes it.
@@ -244,9 +254,7 @@ fn ssim(
     reference: PyReadonlyArrayDyn<'_, f32>,
     test: PyReadonlyArrayDyn<'_, f32>,
 ) -> PyResult<f64> {
-    let r = image_of(reference.as_array(), "reference").map_err(to_py)?;
-    let t = image_of(test.as_array(), "test").map_err(to_py)?;
-    run(py, || ipsf_metrics::ssim(&r, &t))
+    metric(py, reference, test, ipsf_metrics::ssim)
 }
 
 /// `ipsf design CAMERA --json` as a JSON string (the Python layer parses it).

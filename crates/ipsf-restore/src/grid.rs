@@ -318,18 +318,7 @@ impl<T: Real> Grid<T> {
             let kappa = T::of64(beta / p.lambda);
             for _ in 0..p.inner_iterations {
                 // w-step
-                wx.par_chunks_mut(w)
-                    .zip(wy.par_chunks_mut(w))
-                    .enumerate()
-                    .for_each(|(i, (rx, ry))| {
-                        let row = &x[i * w..(i + 1) * w];
-                        let below = &x[((i + 1) % h) * w..((i + 1) % h + 1) * w];
-                        for j in 0..w {
-                            let right = row[if j + 1 == w { 0 } else { j + 1 }];
-                            rx[j] = T::of64(shrink.apply((right - row[j]).to_f64()));
-                            ry[j] = T::of64(shrink.apply((below[j] - row[j]).to_f64()));
-                        }
-                    });
+                crate::space_variant::shrink_gradients(&x, h, w, &shrink, &mut wx, &mut wy);
                 // x-step: FFT of Dx^T wx + Dy^T wy, combine, inverse.
                 let (hty_s, ly, lx) = (hty.as_slice(), &self.ly, &self.lx);
                 self.fft.filter(

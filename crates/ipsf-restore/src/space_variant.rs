@@ -1074,7 +1074,8 @@ fn dot<T: Real>(a: &[T], b: &[T]) -> f64 {
 
 /// The w-step of the half-quadratic splitting: shrunk circular forward
 /// differences `wx = S(x[i, j+1] - x[i, j])`, `wy = S(x[i+1, j] - x[i, j])`.
-fn shrink_gradients<T: Real>(
+/// Shared with the shift-invariant solver (`grid.rs`).
+pub(crate) fn shrink_gradients<T: Real>(
     x: &[T],
     h: usize,
     w: usize,
