@@ -1,37 +1,69 @@
-//! `ipsf deblur`: non-blind deconvolution of an image with a kernel.
+//! `ipsf deblur`: from a photograph to a sharp image.
 //!
 //! ```text
-//! ipsf deblur IN --kernel K.npy [--method wiener|hyper-laplacian|tv|richardson-lucy]
+//! ipsf deblur IN (--kernel K.npy | --radius R [--focus-offset F] [--mu M --angle A]
+//!                 | --camera CAMERA.toml [--depth-mm D] [--camera-crop X,Y,W,H])
+//!                [--method wiener|hyper-laplacian|tv|richardson-lucy]
 //!                [--nsr X | --noise-sigma S] [--iterations N] [--boundary reflect|circular]
+//!                [--transfer T] [--out-transfer T] [--saturation LEVEL|none] [--json]
 //!                --out OUT
 //! ```
 //!
-//! With neither `--nsr` nor `--noise-sigma` the noise sigma is estimated per
-//! channel and printed on standard error. A kernel that does not sum to 1 is
-//! normalised (with a warning). The result is clipped to `[0, 1]`; the
-//! number of clipped values is printed on standard error.
+//! Argument parsing around [`ipsf::pipeline`], which does the work (the
+//! Python package's `ipsf.deblur` calls the same pipeline). What it did is
+//! printed on standard error, one line each (with `--json`, one JSON object
+//! on standard output as well).
 
 use std::path::PathBuf;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
-use ipsf::core::io::{WriteOptions, ensure_distinct, read_image, read_kernel, write_image};
-use ipsf::core::{Image, Limits};
-use ipsf::restore::{
-    Boundary, DeblurOptions, Kernel, Method, MethodKind, Noise, WienerNsr, deblur_with_progress,
-};
+use ipsf::core::io::{ImageFormat, WriteOptions, ensure_distinct, read_kernel, write_image};
+use ipsf::core::{Limits, Transfer};
+use ipsf::pipeline::{Crop, DeblurRequest, KernelSource, Photo, Saturation, deblur_photo};
+use ipsf::psf::LinearMotion;
+use ipsf::restore::{Boundary, Method, MethodKind};
 
 /// Arguments of `ipsf deblur`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Input image (.png 8/16-bit, .tif/.tiff 8/16-bit or f32, .npy).
+    /// Input image (.png 8/16-bit, .tif/.tiff 8/16-bit or f32, .npy, .jpg,
+    /// .dng).
     #[arg(value_name = "IN")]
     pub input: PathBuf,
-    /// Kernel (.npy, odd N x N, sums to 1; normalised with a warning otherwise).
+    /// Kernel (.npy, odd N x N, sums to 1; normalised with a warning
+    /// otherwise).
     #[arg(long, value_name = "K.npy")]
-    pub kernel: PathBuf,
+    pub kernel: Option<PathBuf>,
+    /// Deblur with the closed-form IPSF of blur radius R = s_b T / 2 (px),
+    /// exactly the kernel `ipsf kernel --radius R` computes.
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    pub radius: Option<f64>,
+    /// With --radius: the focus time as a fraction of the half exposure, in
+    /// [-1, 1]. By default, 0.
+    #[arg(long, value_name = "F", allow_negative_numbers = true)]
+    pub focus_offset: Option<f64>,
+    /// With --radius: the speed ratio of linear motion (>= 0). By default, 0.
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    pub mu: Option<f64>,
+    /// With --radius and --mu: direction of motion, degrees counter-clockwise
+    /// on screen (90 = up). By default, 0.
+    #[arg(long, value_name = "A", allow_negative_numbers = true)]
+    pub angle: Option<f64>,
+    /// Deblur with the kernel(s) of this camera file: one IPSF for a
+    /// telecentric lens, a kernel field over the frame for a perspective
+    /// lens.
+    #[arg(long, value_name = "CAMERA.toml")]
+    pub camera: Option<PathBuf>,
+    /// With --camera: the object depth, mm. By default, the camera's focus
+    /// distance.
+    #[arg(long, value_name = "D", allow_negative_numbers = true)]
+    pub depth_mm: Option<f64>,
+    /// With --camera: the region of the sensor the image shows, X,Y,W,H in
+    /// sensor px. By default, the whole sensor.
+    #[arg(long, value_name = "X,Y,W,H")]
+    pub camera_crop: Option<String>,
     /// Method. By default, hyper-laplacian (sparse gradient prior, weight
-    /// set from the noise sigma), or wiener when `--nsr` is given.
+    /// set from the noise), or wiener when `--nsr` is given.
     #[arg(long, value_name = "METHOD")]
     pub method: Option<MethodKind>,
     /// Constant Wiener noise-to-signal ratio (>= 0; selects wiener when no
@@ -43,8 +75,8 @@ pub struct Args {
         conflicts_with = "noise_sigma"
     )]
     pub nsr: Option<f64>,
-    /// Noise standard deviation on the [0, 1] scale (>= 0). By default,
-    /// estimated from the image.
+    /// Noise standard deviation on the linear [0, 1] scale (>= 0). By
+    /// default, fitted per channel (Poisson-Gaussian: shot and read noise).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub noise_sigma: Option<f64>,
     /// Richardson-Lucy iterations (>= 1). By default, 30.
@@ -53,136 +85,194 @@ pub struct Args {
     /// Boundary handling: reflect (mirror + fade, default) or circular.
     #[arg(long, value_name = "B")]
     pub boundary: Option<Boundary>,
+    /// How the input's values encode light: linear (default), srgb or
+    /// gamma:G. Deblurring works on linear values.
+    #[arg(long, value_name = "T")]
+    pub transfer: Option<String>,
+    /// How to encode the output. By default, as the input (--transfer).
+    #[arg(long, value_name = "T")]
+    pub out_transfer: Option<String>,
+    /// Stored values at or above this level (on the file's [0, 1] scale)
+    /// are saturated: unknown, not data. `none` turns this off. By default,
+    /// 1 (the format's maximum).
+    #[arg(long, value_name = "LEVEL|none")]
+    pub saturation: Option<String>,
+    /// Also print what was done as one JSON object on standard output.
+    #[arg(long)]
+    pub json: bool,
     /// Output image (.png: 16-bit; .tif/.tiff: 16-bit; .npy: f32).
     #[arg(long, value_name = "OUT")]
     pub out: PathBuf,
 }
 
+/// The one kernel source the flags name.
+fn kernel_source(a: &Args, limits: &Limits) -> anyhow::Result<KernelSource> {
+    let given: Vec<&str> = [
+        ("--kernel", a.kernel.is_some()),
+        ("--radius", a.radius.is_some()),
+        ("--camera", a.camera.is_some()),
+    ]
+    .iter()
+    .filter(|(_, s)| *s)
+    .map(|(f, _)| *f)
+    .collect();
+    if given.len() != 1 {
+        crate::usage!(
+            "give exactly one kernel source: --kernel K.npy, --radius R or --camera CAMERA.toml (got {})",
+            if given.is_empty() {
+                "none".to_string()
+            } else {
+                given.join(" and ")
+            }
+        );
+    }
+    let ipsf_flags = [
+        ("--focus-offset", a.focus_offset.is_some()),
+        ("--mu", a.mu.is_some()),
+        ("--angle", a.angle.is_some()),
+    ];
+    let camera_flags = [
+        ("--depth-mm", a.depth_mm.is_some()),
+        ("--camera-crop", a.camera_crop.is_some()),
+    ];
+    if a.radius.is_none() {
+        if let Some((f, _)) = ipsf_flags.iter().find(|(_, s)| *s) {
+            crate::usage!("{f} applies with --radius only");
+        }
+    }
+    if a.camera.is_none() {
+        if let Some((f, _)) = camera_flags.iter().find(|(_, s)| *s) {
+            crate::usage!("{f} applies with --camera only");
+        }
+    }
+    if let Some(path) = &a.kernel {
+        ensure_distinct(path, &a.out)?;
+        return Ok(KernelSource::Array {
+            kernel: read_kernel(path, limits)?,
+            name: path.display().to_string(),
+        });
+    }
+    if let Some(r) = a.radius {
+        let finite = |name: &str, v: f64| -> anyhow::Result<f64> {
+            if !v.is_finite() {
+                crate::usage!("--{name} must be a finite number, got {v}");
+            }
+            Ok(v)
+        };
+        let r = finite("radius", r)?;
+        if r <= 0.0 {
+            crate::usage!("--radius must be > 0 px, got {r}");
+        }
+        let mu = finite("mu", a.mu.unwrap_or(0.0))?;
+        if mu < 0.0 {
+            crate::usage!("--mu must be >= 0 (reverse the motion with --angle), got {mu}");
+        }
+        if a.angle.is_some() && a.mu.is_none() {
+            crate::usage!("--angle needs --mu (the direction of a motion)");
+        }
+        let f = finite("focus-offset", a.focus_offset.unwrap_or(0.0))?;
+        if !(-1.0..=1.0).contains(&f) {
+            crate::usage!("--focus-offset must be in [-1, 1], got {f}");
+        }
+        return Ok(KernelSource::Ipsf(LinearMotion {
+            radius_px: r,
+            mu,
+            angle_deg: finite("angle", a.angle.unwrap_or(0.0))?,
+            focus_offset: f,
+        }));
+    }
+    let path = a.camera.as_ref().expect("one source is given");
+    ensure_distinct(path, &a.out)?;
+    let depth_mm = match a.depth_mm {
+        Some(d) if !(d.is_finite() && d > 0.0) => {
+            crate::usage!("--depth-mm must be a finite distance > 0 mm, got {d}")
+        }
+        d => d,
+    };
+    let crop = match &a.camera_crop {
+        None => None,
+        Some(s) => match s.parse::<Crop>() {
+            Ok(c) => Some(c),
+            Err(e) => crate::usage!("--camera-crop: {e}"),
+        },
+    };
+    let camera = ipsf::optics::Camera::from_file(path)?;
+    Ok(KernelSource::Camera {
+        camera: Box::new(camera),
+        depth_mm,
+        crop,
+    })
+}
+
+fn transfer_flag(name: &str, v: &Option<String>) -> anyhow::Result<Option<Transfer>> {
+    match v {
+        None => Ok(None),
+        Some(s) => match s.parse::<Transfer>() {
+            Ok(t) => Ok(Some(t)),
+            Err(ipsf::core::Error::Invalid { message, .. }) => {
+                crate::usage!("--{name}: {message}")
+            }
+            Err(e) => Err(e.into()),
+        },
+    }
+}
+
 /// Runs `ipsf deblur`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    // `--nsr` is the Wiener filter's parameter: without an explicit method it
-    // selects Wiener, so `ipsf deblur IN --kernel K --nsr X --out OUT` is the
-    // paper's method.
-    let kind = match (args.method, args.nsr) {
-        (Some(m), _) => m,
-        (None, Some(_)) => MethodKind::Wiener,
-        (None, None) => MethodKind::default(),
+    // The library names the parameter; the command line names its flag.
+    let method = match Method::from_flags(args.method, args.nsr, args.noise_sigma, args.iterations)
+    {
+        Ok(m) => m,
+        Err(ipsf::core::Error::Invalid { what, message }) => crate::usage!("--{what} {message}"),
+        Err(e) => return Err(e.into()),
     };
-    let noise = match args.noise_sigma {
-        Some(s) if !(s.is_finite() && s >= 0.0) => {
-            crate::usage!("--noise-sigma must be a finite number >= 0, got {s}")
-        }
-        Some(s) => Noise::Sigma(s),
-        None => Noise::Estimate,
-    };
-    let iterations = match args.iterations {
-        None => 30,
-        Some(n) if n >= 1 => n as usize,
-        Some(n) => crate::usage!("--iterations must be at least 1, got {n}"),
-    };
-    let method = match args.nsr {
-        Some(x) if !(x.is_finite() && x >= 0.0) => {
-            crate::usage!("--nsr must be a finite number >= 0, got {x}")
-        }
-        Some(_) if kind != MethodKind::Wiener => {
-            crate::usage!("--nsr applies to --method wiener only; use --noise-sigma")
-        }
-        Some(x) => Method::Wiener {
-            nsr: WienerNsr::Constant(x),
+    let transfer = transfer_flag("transfer", &args.transfer)?.unwrap_or_default();
+    let out_transfer = transfer_flag("out-transfer", &args.out_transfer)?;
+    let saturation = match &args.saturation {
+        None => Saturation::default(),
+        Some(s) => match s.parse::<Saturation>() {
+            Ok(v) => v,
+            Err(e) => crate::usage!("--saturation: {e}"),
         },
-        None => kind.with_noise(noise, iterations),
     };
     // Fail on bad output paths before the work.
-    ipsf::core::io::ImageFormat::from_path(&args.out)?;
-    ensure_distinct(&args.input, &args.out)?;
-    ensure_distinct(&args.kernel, &args.out)?;
-
-    let limits = Limits::default();
-    let image = read_image(&args.input, &limits)?;
-    let array = read_kernel(&args.kernel, &limits)?;
-    // Checked once, here, so the error names the kernel file; a kernel whose
-    // sum cannot be normalised is bad data (exit 1).
-    let kernel = if (array.sum() - 1.0).abs() <= 1e-6 {
-        Kernel::new(array).with_context(|| format!("{}", args.kernel.display()))?
-    } else {
-        let (k, s) = Kernel::normalized(array)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", args.kernel.display()))?;
-        eprintln!(
-            "ipsf: warning: {}: kernel sums to {s}; normalised to 1",
-            args.kernel.display()
+    if !ImageFormat::from_path(&args.out)?.is_writable() {
+        crate::usage!(
+            "--out {}: JPEG and DNG are inputs only; write .png, .tif or .npy",
+            args.out.display()
         );
-        k
-    };
-    kernel
-        .check_fits(image.dim())
-        .with_context(|| format!("{}", args.kernel.display()))?;
-    let opts = DeblurOptions {
+    }
+    ensure_distinct(&args.input, &args.out)?;
+    let limits = Limits::default();
+    let source = kernel_source(&args, &limits)?;
+    let photo = Photo::read(&args.input, transfer, saturation, &limits)?;
+    let req = DeblurRequest {
+        kernel: source,
         method,
         boundary: args.boundary.unwrap_or_default(),
-        ..Default::default()
+        out_transfer,
     };
-
-    let bar = if std::io::IsTerminal::is_terminal(&std::io::stderr())
-        && method.kind() != MethodKind::Wiener
-    {
-        let b = ProgressBar::new(0);
-        b.set_style(
-            ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len}").expect("valid template"),
-        );
-        b.set_message("deblurring");
-        Some(b)
-    } else {
-        None
-    };
+    let bar = (method.kind() != MethodKind::Wiener)
+        .then(|| crate::cmd::progress::bar(0, "deblurring [{bar:30}] {pos}/{len} {elapsed}"));
     let progress = |done: usize, total: usize| {
         if let Some(b) = &bar {
             b.set_length(total as u64);
             b.set_position(done as u64);
         }
     };
-    let (out, report) = deblur_with_progress(&image, &kernel, &opts, &progress)
-        .with_context(|| format!("deblurring {}", args.input.display()))?;
+    let result = deblur_photo(&photo, &req, &progress)
+        .with_context(|| format!("deblurring {}", args.input.display()));
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    drop(image);
-    if report.estimated && !report.noise_sigma.is_empty() {
-        let s: Vec<String> = report
-            .noise_sigma
-            .iter()
-            .map(|s| format!("{s:.5}"))
-            .collect();
-        eprintln!("ipsf: estimated noise sigma: {}", s.join(", "));
-    }
-    if report.tiles > 1 {
-        eprintln!(
-            "ipsf: processed in {} tiles per channel (overlap {} px)",
-            report.tiles, report.reach_px
-        );
-    }
-    // Intensities are [0, 1]: clip (all formats) and say how much.
-    let mut clipped = 0u64;
-    let planes: Vec<_> = out
-        .into_planes()
-        .into_iter()
-        .map(|p| {
-            p.mapv(|v| {
-                if !(0.0..=1.0).contains(&v) {
-                    clipped += 1;
-                }
-                v.clamp(0.0, 1.0)
-            })
-        })
-        .collect();
-    let out = Image::from_planes(planes);
-    if clipped > 0 {
-        let total = (out.height() * out.width() * out.channels()) as u64;
-        eprintln!(
-            "ipsf: {}: clipped {clipped} of {total} values ({:.2}%) to [0, 1]",
-            args.out.display(),
-            100.0 * clipped as f64 / total.max(1) as f64
-        );
+    let (out, report) = result?;
+    drop(photo);
+    for line in report.lines() {
+        eprintln!("ipsf: {line}");
     }
     let _ = write_image(&args.out, &out, &WriteOptions::default())?;
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    }
     Ok(())
 }

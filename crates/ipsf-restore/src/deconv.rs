@@ -4,6 +4,7 @@ use std::sync::{Arc, Mutex};
 
 use ipsf_core::fft::Real;
 use ipsf_core::{Error, Plane, Result};
+use ndarray::Array2;
 
 use crate::boundary::{Boundary, pad_widths};
 use crate::grid::Grid;
@@ -31,6 +32,15 @@ pub struct RunOptions<'a> {
     /// weights ([`Deconvolver::run_with`] errors, [`Deconvolver::solve`]
     /// panics). By default every frame pixel has weight 1.
     pub weights: Option<&'a Plane>,
+    /// Saturated pixels on the image frame (`true`: clipped at the top of
+    /// the range), for the sparse prior: their observation is a lower bound
+    /// of the blurred image, so their data term is one-sided,
+    /// `lambda/2 w max(0, y - k * x)^2` (`w` their weight from `weights`,
+    /// 1 by default), handled as an active set re-chosen after every
+    /// x-step. A bright light clipped by the sensor is then reconstructed
+    /// bright enough to explain the light it spills around it, instead of
+    /// ringing. By default none.
+    pub saturated: Option<&'a Array2<bool>>,
 }
 
 /// A deconvolver planned for one image shape, one kernel and one boundary
@@ -162,26 +172,7 @@ impl<T: Real> Deconvolver<T> {
                 ),
             ));
         }
-        if let Some(wt) = opts.weights {
-            if !matches!(method, Method::HyperLaplacian { .. } | Method::Tv { .. }) {
-                return Err(Error::invalid(
-                    "weights",
-                    "data weights apply to the hyper-laplacian and tv methods only",
-                ));
-            }
-            if wt.dim() != self.shape {
-                return Err(Error::invalid(
-                    "weights",
-                    format!(
-                        "are {} x {}, the image is {} x {}",
-                        wt.nrows(),
-                        wt.ncols(),
-                        self.shape.0,
-                        self.shape.1
-                    ),
-                ));
-            }
-        }
+        check_weights(method, opts.weights, opts.saturated, self.shape)?;
         let sigma = method.sigma_for(plane);
         let solver = method.solver(plane, &self.kernel, sigma);
         Ok(self.solve(plane, &solver, opts))
@@ -196,18 +187,28 @@ impl<T: Real> Deconvolver<T> {
         self.check(plane);
         if let Some(wt) = opts.weights {
             self.check(wt);
-            assert!(
-                matches!(solver, Solver::Sparse(_)),
-                "data weights apply to the sparse prior only"
+        }
+        if let Some(sm) = opts.saturated {
+            assert_eq!(
+                sm.dim(),
+                self.shape,
+                "saturated mask shape differs from the plane's"
             );
         }
+        assert!(
+            (opts.weights.is_none() && opts.saturated.is_none())
+                || matches!(solver, Solver::Sparse(_)),
+            "data weights and saturated pixels apply to the sparse prior only"
+        );
         let grid = self.grid(self.gap(solver));
         let fill = opts.fill.unwrap_or_else(|| mean(plane) as f32);
         let none = |_: usize, _: usize| {};
         let progress = opts.progress.unwrap_or(&none);
         match solver {
             Solver::Wiener(nsr) => grid.wiener(plane, *nsr, fill),
-            Solver::Sparse(p) => grid.sparse_prior(plane, p, fill, opts.weights, progress),
+            Solver::Sparse(p) => {
+                grid.sparse_prior(plane, p, fill, opts.weights, opts.saturated, progress)
+            }
             Solver::RichardsonLucy(n) => grid.richardson_lucy(plane, *n, fill, progress),
         }
     }
@@ -231,4 +232,60 @@ impl<T: Real> Deconvolver<T> {
         self.check(plane);
         self.grid(0).blur(plane, mean(plane) as f32)
     }
+}
+
+/// Checks data weights and saturated pixels for `method` on images of
+/// `shape`: only the sparse prior takes them, and they must have the
+/// image's shape.
+///
+/// # Errors
+/// [`Error::Invalid`] naming `weights` or `saturated`.
+pub(crate) fn check_weights(
+    method: &Method,
+    weights: Option<&Plane>,
+    saturated: Option<&Array2<bool>>,
+    shape: (usize, usize),
+) -> Result<()> {
+    if let Some(sm) = saturated {
+        if !matches!(method, Method::HyperLaplacian { .. } | Method::Tv { .. }) {
+            return Err(Error::invalid(
+                "saturated",
+                "saturated pixels are modelled by the hyper-laplacian and tv methods only",
+            ));
+        }
+        if sm.dim() != shape {
+            return Err(Error::invalid(
+                "saturated",
+                format!(
+                    "mask is {} x {}, the image is {} x {}",
+                    sm.nrows(),
+                    sm.ncols(),
+                    shape.0,
+                    shape.1
+                ),
+            ));
+        }
+    }
+    let Some(wt) = weights else {
+        return Ok(());
+    };
+    if !matches!(method, Method::HyperLaplacian { .. } | Method::Tv { .. }) {
+        return Err(Error::invalid(
+            "weights",
+            "data weights apply to the hyper-laplacian and tv methods only",
+        ));
+    }
+    if wt.dim() != shape {
+        return Err(Error::invalid(
+            "weights",
+            format!(
+                "are {} x {}, the image is {} x {}",
+                wt.nrows(),
+                wt.ncols(),
+                shape.0,
+                shape.1
+            ),
+        ));
+    }
+    Ok(())
 }

@@ -270,6 +270,7 @@ impl<T: Real> Grid<T> {
         p: &SparseParams,
         fill: f32,
         weights: Option<&Plane>,
+        saturated: Option<&Array2<bool>>,
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Plane {
         self.check(plane);
@@ -277,16 +278,39 @@ impl<T: Real> Grid<T> {
         let y = self.padded(plane, fill);
         // Data weights on the padded grid: the caller's inside the frame (1
         // by default), 0 beyond it (unknown pixels).
-        let m = self.padded_weights(weights);
-        // M y, the masked data, for the right-hand side of the masked x-step.
-        let my: Vec<T> = m
-            .as_ref()
-            .map(|m| m.iter().zip(&y).map(|(&a, &b)| a * b).collect())
-            .unwrap_or_default();
+        let ones;
+        let weights = match (weights, saturated) {
+            (None, Some(_)) => {
+                ones = Plane::ones(self.shape());
+                Some(&ones)
+            }
+            (w, _) => w,
+        };
+        let mut m = self.padded_weights(weights);
+        // Saturated pixels on the padded grid, with the weight they had.
+        let sat: Vec<(usize, T)> = match (saturated, &m) {
+            (Some(sm), Some(mv)) => self
+                .padded_indices(sm)
+                .into_iter()
+                .map(|k| (k, mv[k]))
+                .collect(),
+            _ => Vec::new(),
+        };
+        // K^T M y, the masked data, for the right-hand side of the masked x-step.
+        // The observations, kept while `y` is re-predicted.
+        let y_obs = if m.is_some() { y.clone() } else { Vec::new() };
         let mut kty = vec![T::zero(); if m.is_some() { h * w } else { 0 }];
-        if m.is_some() {
+        let mut my = vec![T::zero(); kty.len()];
+        let masked_rhs = |m: &[T], my: &mut Vec<T>, kty: &mut Vec<T>| {
+            my.iter_mut()
+                .zip(m)
+                .zip(&y_obs)
+                .for_each(|((o, &a), &b)| *o = a * b);
             let mut sp = self.fft.spectrum();
-            self.convolve_padded(&my, &mut kty, &mut sp, true);
+            self.convolve_padded(my, kty, &mut sp, true);
+        };
+        if let Some(mv) = &m {
+            masked_rhs(mv, &mut my, &mut kty);
         }
         let mut cg = m.as_ref().map(|_| CgBuffers::new(h * w));
         // conj(H) Y, column-major.
@@ -363,7 +387,32 @@ impl<T: Real> Grid<T> {
                     // the weighted pixels constrain x.
                     self.masked_cg(&mut x, m, &kty, &wx, &wy, kappa, &h2, cg, &mut spec);
                 }
-                if masked && done < total {
+                if let (Some(mv), true) = (&mut m, done < total) {
+                    self.convolve_padded(&x, &mut kx, &mut spec, false);
+                    if !sat.is_empty() {
+                        // A saturated pixel's observation is a lower bound
+                        // of the blurred image: its data term is
+                        // lambda/2 max(0, y - k * x)^2, active (weight on)
+                        // where the prediction falls below the clip level
+                        // and off where it reaches it (an active-set step).
+                        for &(k, wk) in &sat {
+                            mv[k] = if kx[k] < y_obs[k] { wk } else { T::zero() };
+                        }
+                        masked_rhs(mv, &mut my, &mut kty);
+                    }
+                    let m = &*mv;
+                    // Weighted pixels: the next Fourier solve sees
+                    // m y + (1 - m) k * x, the observation where it is
+                    // known and the model's prediction where it is not
+                    // (the padding, weight-0 pixels), so it starts near
+                    // the weighted solution the CG steps refine.
+                    y.par_iter_mut()
+                        .zip(&y_obs)
+                        .zip(m)
+                        .zip(&kx)
+                        .for_each(|(((yv, &o), &mv), &k)| *yv = mv * o + (T::one() - mv) * k);
+                    self.spectral_data_term(&y, &mut hty);
+                } else if masked && done < total {
                     self.convolve_padded(&x, &mut kx, &mut spec, false);
                     y.par_chunks_mut(w)
                         .zip(kx.par_chunks(w))
@@ -410,6 +459,16 @@ impl<T: Real> Grid<T> {
             }
         });
         Some(m)
+    }
+
+    /// The padded-grid indices (row-major) of the frame pixels set in `mask`.
+    fn padded_indices(&self, mask: &Array2<bool>) -> Vec<usize> {
+        let w = self.fft.width();
+        let (oy, ox) = (self.geom.y.off, self.geom.x.off);
+        mask.indexed_iter()
+            .filter(|(_, v)| **v)
+            .map(|((i, j), _)| (i + oy) * w + j + ox)
+            .collect()
     }
 
     /// `out = K^T (m . K x) + kappa D^T D x` on the padded grid, with `D^T D`

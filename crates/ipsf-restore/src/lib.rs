@@ -76,7 +76,9 @@ pub mod stats;
 pub mod tile;
 
 pub use boundary::Boundary;
-pub use deblur::{DeblurOptions, DeblurReport, deblur, deblur_with_progress};
+pub use deblur::{
+    ChannelReport, DeblurOptions, DeblurReport, deblur, deblur_channel, deblur_with_progress,
+};
 pub use deconv::{Deconvolver, RunOptions};
 pub use ipsf_core::fft::{Real, fast_size, time_fft_pair};
 pub use kernel::Kernel;

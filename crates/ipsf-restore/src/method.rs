@@ -270,7 +270,7 @@ impl Method {
             )),
             Some(_) if kind != MethodKind::Wiener => Err(Error::invalid(
                 "nsr",
-                "applies to the wiener method only; use noise-sigma",
+                "applies to wiener only; give noise-sigma for the other methods",
             )),
             Some(x) => Ok(Method::Wiener {
                 nsr: WienerNsr::Constant(x),

@@ -203,6 +203,17 @@ impl KernelField {
         centre(self.frame, self.grid, row, col)
     }
 
+    /// [`KernelField::centre_px`] of cell `(row, col)` of a `grid` over
+    /// `frame`, before the field exists (to compute its kernels).
+    pub fn cell_centre_px(
+        frame: (usize, usize),
+        grid: (usize, usize),
+        row: usize,
+        col: usize,
+    ) -> (f64, f64) {
+        centre(frame, grid, row, col)
+    }
+
     /// The window weight `w_k` of cell `(row, col)` at pixel `(y, x)` (see
     /// the module docs); the weights of all cells sum to 1 at every pixel.
     pub fn window(&self, row: usize, col: usize, y_px: f64, x_px: f64) -> f64 {
@@ -541,6 +552,28 @@ impl<T: Real> SpaceVariantBlur<T> {
         out
     }
 
+    /// Data weights on the padded grid: `weights` (clamped to `[0, 1]`)
+    /// inside the frame, 0 beyond it.
+    fn padded_weights(&self, weights: &Plane) -> Vec<T> {
+        let (ph, pw) = self.padded_shape();
+        let (oy, ox, h, w) = (
+            self.geom.y.off,
+            self.geom.x.off,
+            self.geom.y.n,
+            self.geom.x.n,
+        );
+        let mut m = vec![T::zero(); ph * pw];
+        m.par_chunks_mut(pw).enumerate().for_each(|(i, row)| {
+            if i < oy || i >= oy + h {
+                return;
+            }
+            for j in 0..w {
+                row[ox + j] = T::of32(weights[[i - oy, j]].clamp(0.0, 1.0));
+            }
+        });
+        m
+    }
+
     fn crop(&self, padded: &[T]) -> Plane {
         let (h, w) = (self.geom.y.n, self.geom.x.n);
         let (oy, ox, pw) = (self.geom.y.off, self.geom.x.off, self.geom.x.padded);
@@ -675,7 +708,29 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
         method: &Method,
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Result<Plane> {
+        self.run_with(plane, method, None, progress)
+    }
+
+    /// [`SpaceVariantDeconvolver::run`] with data weights on the frame, as
+    /// [`crate::RunOptions::weights`] takes them (0: unknown pixel; the
+    /// sparse prior only): the x-step's normal equations become
+    /// `(A^T M A + kappa D^T D) x = A^T M y + kappa D^T w` with `M` the
+    /// weights on the padded grid (0 beyond the frame, so the padded pixels
+    /// are unknowns of the least-squares problem instead of re-predicted).
+    ///
+    /// # Errors
+    /// As [`SpaceVariantDeconvolver::run`]; [`Error::Invalid`] naming
+    /// `weights` for weights of another shape or with a method other than
+    /// the sparse prior.
+    pub fn run_with(
+        &self,
+        plane: &Plane,
+        method: &Method,
+        weights: Option<&Plane>,
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) -> Result<Plane> {
         method.validate()?;
+        crate::deconv::check_weights(method, weights, None, self.field.frame)?;
         if plane.dim() != self.field.frame {
             return Err(Error::invalid(
                 "image",
@@ -694,7 +749,7 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
         let model = self.model(self.gap(&solver));
         Ok(match &solver {
             Solver::Wiener(nsr) => self.wiener(&model, plane, *nsr, fill),
-            Solver::Sparse(p) => self.sparse_prior(&model, plane, p, fill, progress),
+            Solver::Sparse(p) => self.sparse_prior(&model, plane, p, fill, weights, progress),
             Solver::RichardsonLucy(n) => richardson_lucy(&model, plane, *n, fill, progress),
         })
     }
@@ -725,7 +780,9 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
         model.adjoint(&tmp, &mut r);
         reg.apply(&x, ph, pw, &mut q);
         r.par_iter_mut().zip(&q).for_each(|(rv, &v)| *rv -= v);
-        self.pcg(model, &pre, reg, &mut x, &mut r, &mut z, &mut q, &mut tmp);
+        self.pcg(
+            model, &pre, reg, None, &mut x, &mut r, &mut z, &mut q, &mut tmp,
+        );
         model.crop(&x)
     }
 
@@ -779,6 +836,7 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
             fill: Some(fill),
             progress: None,
             weights: None,
+            saturated: None,
         };
         for i in 0..gr {
             let (y0, wy) = ay.support(i, h, 0);
@@ -813,11 +871,24 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
         plane: &Plane,
         p: &SparseParams,
         fill: f32,
+        weights: Option<&Plane>,
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Plane {
         let (ph, pw) = model.padded_shape();
         let n = ph * pw;
-        let pre = Preconditioner::new(&self.field, ph, pw);
+        let m = weights.map(|wt| model.padded_weights(wt));
+        let mut pre = Preconditioner::new(&self.field, ph, pw);
+        if let Some(wt) = weights {
+            // The unweighted solve with |H|^2 scaled by the frame's mean
+            // weight: a constant approximation of A^T M A where the frame's
+            // pixels (which set the solution) are observed.
+            let mean_w = wt
+                .iter()
+                .map(|&v| f64::from(v.clamp(0.0, 1.0)))
+                .sum::<f64>()
+                / wt.len().max(1) as f64;
+            pre.scale_data(T::of64(mean_w.max(1e-3)));
+        }
         let mut y = model.pad(plane, fill);
         let mut x = y.clone();
         let zeros = || vec![T::zero(); n];
@@ -842,7 +913,7 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
             for _ in 0..p.inner_iterations {
                 shrink_gradients(&x, ph, pw, &shrink, &mut wx, &mut wy);
                 model.apply(&x, &mut ax);
-                if masked && done > 0 {
+                if masked && done > 0 && m.is_none() {
                     // Unobserved pixels beyond the frame: re-predicted from x.
                     y.par_chunks_mut(pw)
                         .zip(ax.par_chunks(pw))
@@ -861,6 +932,9 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
                     .zip(&y)
                     .zip(&ax)
                     .for_each(|((t, &a), &b)| *t = a - b);
+                if let Some(m) = &m {
+                    tmp.par_iter_mut().zip(m).for_each(|(t, &mv)| *t *= mv);
+                }
                 model.adjoint(&tmp, &mut r);
                 divergence_t(&wx, &wy, ph, pw, &mut z);
                 laplacian(&x, ph, pw, &mut q);
@@ -869,7 +943,10 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
                     .zip(&q)
                     .for_each(|((rv, &dw), &lx)| *rv += kappa * (dw - lx));
                 let reg = Reg::Laplacian(kappa);
-                self.pcg(model, &pre, reg, &mut x, &mut r, &mut z, &mut q, &mut tmp);
+                let mm = m.as_deref();
+                self.pcg(
+                    model, &pre, reg, mm, &mut x, &mut r, &mut z, &mut q, &mut tmp,
+                );
                 done += 1;
                 progress(done, total);
             }
@@ -877,8 +954,8 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
         model.crop(&x)
     }
 
-    /// Preconditioned conjugate gradients on `(A^T A + R) x = b`
-    /// from `x` with residual `r = b - (...) x` given; `z`, `q`, `tmp` are
+    /// Preconditioned conjugate gradients on `(A^T M A + R) x = b` (`M` the
+    /// data weights on the padded grid, 1 without) from `x` with residual `r = b - (...) x` given; `z`, `q`, `tmp` are
     /// scratch. Stops when `|r|` falls by [`SpaceVariantDeconvolver::cg_tolerance`]
     /// or after [`SpaceVariantDeconvolver::cg_max_iterations`].
     #[allow(clippy::too_many_arguments)]
@@ -887,6 +964,7 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
         model: &SpaceVariantBlur<T>,
         pre: &Preconditioner<T>,
         reg: Reg<T>,
+        weights: Option<&[T]>,
         x: &mut [T],
         r: &mut [T],
         z: &mut [T],
@@ -902,8 +980,11 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
         let mut dir = z.to_vec();
         let mut rz = dot(r, z);
         for _ in 0..self.cg_max_iterations.max(1) {
-            // q = (A^T A + R) dir
+            // q = (A^T M A + R) dir (M = 1 without weights)
             model.apply(&dir, tmp);
+            if let Some(m) = weights {
+                tmp.par_iter_mut().zip(m).for_each(|(t, &mv)| *t *= mv);
+            }
             model.adjoint(tmp, q);
             reg.apply(&dir, ph, pw, tmp);
             q.par_iter_mut()
@@ -1037,6 +1118,13 @@ impl<T: Real> Preconditioner<T> {
     }
 }
 
+impl<T: Real> Preconditioner<T> {
+    /// Scales the data term's `|H|^2` by `c` (for weighted data).
+    fn scale_data(&mut self, c: T) {
+        self.h2.par_iter_mut().for_each(|v| *v *= c);
+    }
+}
+
 /// The quadratic regulariser of an x-step: `c I` or `k D^T D`.
 #[derive(Clone, Copy, Debug)]
 enum Reg<T> {
@@ -1125,113 +1213,6 @@ fn laplacian<T: Real>(x: &[T], h: usize, w: usize, out: &mut [T]) {
             row[j] = T::of64(4.0) * c[j] - l - rr - up[j] - dn[j];
         }
     });
-}
-
-/// The kernel field that `camera`'s model gives at depth `depth_mm`
-/// (default: its focus distance) over a frame of `grid = (rows, cols)`
-/// cells: at each cell centre, the closed-form IPSF
-/// ([`ipsf_psf::ipsf_analytic`]) of a static point moving radially at the
-/// image speed the sweep gives it there
-/// ([`ipsf_optics::Camera::radial_speed_px_per_s`] at the depth's focus
-/// time), so `mu = |dr/dt| / s_b` grows with the distance from the sensor
-/// centre and the direction points away from it (towards it when the
-/// image shrinks), with `R = s_b T / 2` and the depth's focus offset. All
-/// kernels get the size of the largest one. For a lens whose magnification
-/// does not change during the sweep (telecentric) every cell has the
-/// static IPSF, and the field is one cell.
-///
-/// `frame = (height, width)` is the image, centred on the optical axis (as
-/// the simulator crops its frames). This lives in
-/// ipsf-restore, which already sits downstream of the optics and PSF
-/// models in the pipeline: only restore gains dependencies (on ipsf-optics
-/// and ipsf-psf, which depend on nothing but ipsf-core), where putting it in
-/// ipsf-optics would make the lens model depend on the PSF and the
-/// deconvolver.
-///
-/// # Errors
-/// [`Error::Invalid`] naming `camera` without a focus sweep or for a depth
-/// out of the sweep's range; the kernel's error, with the cell and its mu,
-/// when the motion makes the kernel exceed the size limit
-/// ([`ipsf_core::Limits::max_kernel_side`]) or larger than the frame.
-pub fn camera_kernel_field(
-    camera: &ipsf_optics::Camera,
-    frame: (usize, usize),
-    grid: (usize, usize),
-    depth_mm: Option<f64>,
-) -> Result<KernelField> {
-    use ipsf_psf::{LinearMotion, Sizing, ipsf_analytic};
-    let depth = depth_mm.unwrap_or_else(|| camera.focus_mm());
-    camera.check_depth(depth)?;
-    let sb = camera.blur_speed_px_per_s(depth);
-    if sb <= 0.0 {
-        return Err(Error::invalid(
-            "camera",
-            "has no focus sweep: no IPSF to deblur with",
-        ));
-    }
-    let radius_px = camera.kernel_radius_px(depth);
-    let focus_offset = camera.focus_offset(depth).unwrap_or(0.0);
-    let t_f = camera.focus_time_s(depth).unwrap_or(0.0);
-    let (h, w) = frame;
-    let (cy, cx) = ((h as f64 - 1.0) / 2.0, (w as f64 - 1.0) / 2.0);
-    let static_lens = camera.radial_speed_px_per_s(1.0, depth, t_f) == 0.0;
-    let grid = if static_lens { (1, 1) } else { grid };
-    let motion_at = |y: f64, x: f64| {
-        let (dx, dy) = (x - cx, y - cy);
-        let r = dx.hypot(dy);
-        let speed = camera.radial_speed_px_per_s(r, depth, t_f);
-        // Outward is (dx, dy); the angle convention is (cos a, -sin a).
-        let mut angle_deg = (-dy).atan2(dx).to_degrees();
-        if speed < 0.0 {
-            angle_deg += 180.0;
-        }
-        LinearMotion {
-            radius_px,
-            mu: speed.abs() / sb,
-            angle_deg,
-            focus_offset,
-        }
-    };
-    let centres: Vec<(f64, f64)> = (0..grid.0)
-        .flat_map(|i| (0..grid.1).map(move |j| centre((h, w), grid, i, j)))
-        .collect();
-    let in_cell = |n: usize, e: Error| {
-        let m = motion_at(centres[n].0, centres[n].1);
-        Error::invalid(
-            "camera",
-            format!(
-                "kernel of cell (row {}, column {}) at mu = {:.2}: {e}",
-                n / grid.1,
-                n % grid.1,
-                m.mu
-            ),
-        )
-    };
-    let mut side = 1;
-    for (n, &(y, x)) in centres.iter().enumerate() {
-        let m = motion_at(y, x);
-        m.validate().map_err(|e| in_cell(n, e))?;
-        let s = Sizing::auto()
-            .resolve(m.support_half_extent_px())
-            .map_err(|e| in_cell(n, e))?;
-        side = side.max(s);
-    }
-    if side > h.min(w) {
-        return Err(Error::invalid(
-            "camera",
-            format!("its kernels need {side} x {side} px, more than the {h} x {w} frame"),
-        ));
-    }
-    let kernels = centres
-        .iter()
-        .enumerate()
-        .map(|(n, &(y, x))| {
-            ipsf_analytic(&motion_at(y, x), &Sizing::fixed(side))
-                .map(|k| k.kernel)
-                .map_err(|e| in_cell(n, e))
-        })
-        .collect::<Result<Vec<_>>>()?;
-    KernelField::new((h, w), grid, kernels)
 }
 
 /// Deblurs `image` (per channel) with the kernel field: [`SpaceVariantDeconvolver::run`]

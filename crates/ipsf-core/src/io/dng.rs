@@ -62,13 +62,64 @@ pub struct Mosaic {
 /// the raw image exceeds `limits` (checked from the metadata, before the
 /// pixels are decoded).
 pub fn decode_dng(bytes: &[u8], path: &Path, limits: &Limits) -> Result<Image> {
+    decode_dng_with_clipping(bytes, path, limits).map(|(img, _)| img)
+}
+
+/// Half-width of the Malvar-He-Cutler filters (5 x 5): how far a photosite
+/// reaches into the demosaiced image.
+const DEMOSAIC_REACH_PX: usize = 2;
+
+/// [`decode_dng`], and the pixels whose values depend on a clipped
+/// photosite: a photosite is clipped when its scaled, white-balanced value
+/// reached 1 (at or above the white level, or pushed past it by the white
+/// balance: step 3 of the module docs), and every demosaiced pixel within
+/// the filters' 5 x 5 support of one is marked, in all three channels
+/// (each filter mixes the colours of its support).
+///
+/// # Errors
+/// As [`decode_dng`].
+pub fn decode_dng_with_clipping(
+    bytes: &[u8],
+    path: &Path,
+    limits: &Limits,
+) -> Result<(Image, ndarray::Array2<bool>)> {
     let m = read_mosaic(bytes, path, limits)?;
     let mut img = crate::demosaic::malvar_he_cutler(&m.data, m.cfa)
         .map_err(|e| Error::format(path, e.to_string()))?;
     for p in img.planes_mut() {
         p.mapv_inplace(|v| v.clamp(0.0, 1.0));
     }
-    Ok(img)
+    let clipped = dilate(&m.data.mapv(|v| v >= 1.0), DEMOSAIC_REACH_PX);
+    Ok((img, clipped))
+}
+
+/// `mask` dilated by a square of half-width `r` (Chebyshev distance <= r),
+/// as two separable passes of a running count.
+fn dilate(mask: &ndarray::Array2<bool>, r: usize) -> ndarray::Array2<bool> {
+    let (h, w) = mask.dim();
+    let pass = |src: &ndarray::Array2<bool>, along_rows: bool| {
+        let mut out = ndarray::Array2::from_elem((h, w), false);
+        let (outer, inner) = if along_rows { (h, w) } else { (w, h) };
+        for a in 0..outer {
+            let at = |b: usize| if along_rows { (a, b) } else { (b, a) };
+            // Last set index seen, so "a set index within r" is one comparison.
+            let mut last: Option<usize> = None;
+            let mut next = (0..inner).find(|&b| src[at(b)]);
+            for b in 0..inner {
+                if src[at(b)] {
+                    last = Some(b);
+                }
+                if next.is_some_and(|n| n < b) {
+                    next = (b..inner).find(|&c| src[at(c)]);
+                }
+                let near_last = last.is_some_and(|l| b - l <= r);
+                let near_next = next.is_some_and(|n| n - b <= r);
+                out[at(b)] = near_last || near_next;
+            }
+        }
+        out
+    };
+    pass(&pass(mask, true), false)
 }
 
 /// Reads a DNG's Bayer mosaic, scaled to `[0, 1]` and white-balanced
@@ -358,4 +409,37 @@ fn quiet_panics<T>(f: impl FnOnce() -> T) -> T {
     let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
     std::panic::set_hook(previous);
     out.unwrap_or_else(|p| std::panic::resume_unwind(p))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::dilate;
+    use ndarray::Array2;
+
+    /// Dilation against its definition: set where any set pixel lies within
+    /// Chebyshev distance r.
+    #[test]
+    fn dilate_is_the_chebyshev_neighbourhood() {
+        let (h, w) = (13, 17);
+        let mut m = Array2::from_elem((h, w), false);
+        for &(y, x) in &[(0, 0), (6, 8), (12, 3), (5, 16), (6, 9)] {
+            m[[y, x]] = true;
+        }
+        for r in 0..4 {
+            let d = dilate(&m, r);
+            for y in 0..h {
+                for x in 0..w {
+                    let want = m
+                        .indexed_iter()
+                        .any(|((i, j), &v)| v && i.abs_diff(y) <= r && j.abs_diff(x) <= r);
+                    assert_eq!(d[[y, x]], want, "r = {r} at ({y}, {x})");
+                }
+            }
+        }
+        assert!(
+            !dilate(&Array2::from_elem((4, 5), false), 2)
+                .iter()
+                .any(|&v| v)
+        );
+    }
 }

@@ -218,11 +218,49 @@ impl WriteReport {
 /// [`Error::TooLarge`] when the header announces more than
 /// `limits.max_pixels` pixels.
 pub fn read_image(path: impl AsRef<Path>, limits: &Limits) -> Result<Image> {
+    read_decoded(path, limits).map(|d| d.image)
+}
+
+/// An image as [`read_decoded`] reads it, with what its file says beyond
+/// the values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Decoded {
+    /// The image, as [`read_image`] returns it (stored values: no transfer
+    /// function applied).
+    pub image: Image,
+    /// The file's format.
+    pub format: ImageFormat,
+    /// For a DNG: the pixels that depend on a clipped photosite, in every
+    /// channel ([`dng::decode_dng_with_clipping`]). `None` for other formats,
+    /// whose clipped pixels are those at the top of the scale.
+    pub sensor_clipped: Option<Array2<bool>>,
+}
+
+/// [`read_image`], and the format and (for a DNG) the clipped pixels.
+///
+/// # Errors
+/// As [`read_image`].
+pub fn read_decoded(path: impl AsRef<Path>, limits: &Limits) -> Result<Decoded> {
     let path = path.as_ref();
     let format = ImageFormat::from_path(path)?;
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let reader = std::io::BufReader::new(file);
-    decode_image(reader, format, path, limits)
+    let mut reader = std::io::BufReader::new(file);
+    if format == ImageFormat::Dng {
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(&mut reader, &mut bytes).map_err(|e| Error::io(path, e))?;
+        let (image, clipped) = dng::decode_dng_with_clipping(&bytes, path, limits)?;
+        check_finite_image(&image, path)?;
+        return Ok(Decoded {
+            image,
+            format,
+            sensor_clipped: Some(clipped),
+        });
+    }
+    Ok(Decoded {
+        image: decode_image(reader, format, path, limits)?,
+        format,
+        sensor_clipped: None,
+    })
 }
 
 /// Decodes an image held in memory; `name` only labels errors. This is

@@ -1,0 +1,302 @@
+//! The pipeline: photograph in linear light -> noise model -> kernel(s) ->
+//! deblur -> clip -> encode.
+
+use ipsf_core::{Error, Image, Result, Transfer};
+use ipsf_restore::{
+    Boundary, DeblurOptions, Deconvolver, Method, MethodKind, Noise, SpaceVariantDeconvolver,
+    WienerNsr, deblur_channel,
+};
+use ndarray::Array2;
+use serde::Serialize;
+
+use crate::input::Photo;
+use crate::kernels::{KernelSource, KernelSummary, Kernels};
+use crate::noise::{self, ChannelNoise};
+
+/// What to do with a photograph.
+#[derive(Clone, Debug)]
+pub struct DeblurRequest {
+    /// Where the kernel comes from.
+    pub kernel: KernelSource,
+    /// The method and its parameters ([`Method::from_flags`] resolves the
+    /// command line's flags); [`Noise::Estimate`] fits the noise per
+    /// channel.
+    pub method: Method,
+    /// Frame boundary handling.
+    pub boundary: Boundary,
+    /// How to encode the result; by default as the input was encoded.
+    pub out_transfer: Option<Transfer>,
+}
+
+impl DeblurRequest {
+    /// A request with the default method (sparse prior, noise estimated),
+    /// reflecting boundaries and the input's encoding for the output.
+    pub fn new(kernel: KernelSource) -> Self {
+        DeblurRequest {
+            kernel,
+            method: Method::default(),
+            boundary: Boundary::default(),
+            out_transfer: None,
+        }
+    }
+}
+
+/// What [`deblur_photo`] did, for the user (serialisable, for `--json` and
+/// Python).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DeblurReport {
+    /// The method's name, as `--method` spells it.
+    pub method: &'static str,
+    /// The kernel(s).
+    pub kernel: KernelSummary,
+    /// The noise of each channel.
+    pub noise: Vec<ChannelNoise>,
+    /// Saturated pixels, summed over the channels.
+    pub saturated_px: u64,
+    /// Whether the method left the saturated pixels out of the data (the
+    /// sparse prior does; Wiener and Richardson-Lucy treat them as data).
+    pub saturated_masked: bool,
+    /// Tiles per channel (1 when untiled).
+    pub tiles: usize,
+    /// Result values clipped to `[0, 1]`, and all values.
+    pub clipped_values: u64,
+    /// Values in the result (pixels x channels).
+    pub values: u64,
+    /// How the result is encoded.
+    pub out_transfer: String,
+}
+
+impl DeblurReport {
+    /// Lines for the user (without a program prefix): the kernel, the
+    /// noise, the saturated pixels, tiling and clipping.
+    pub fn lines(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let k = &self.kernel;
+        if let Some(s) = k.normalised_from {
+            let name = k.name.as_deref().unwrap_or("kernel");
+            out.push(format!(
+                "warning: {name}: kernel sums to {s}; normalised to 1"
+            ));
+        }
+        if k.cells != (1, 1) {
+            let (lo, hi) = k.mu_range.unwrap_or((0.0, 0.0));
+            out.push(format!(
+                "kernel field: {} x {} cells of {} x {} px kernels, mu {lo:.3} to {hi:.3}",
+                k.cells.0, k.cells.1, k.side_px, k.side_px
+            ));
+        } else if k.source == "camera" {
+            out.push(format!(
+                "camera kernel: one {} x {} px IPSF (R = {:.3} px) for the whole frame",
+                k.side_px,
+                k.side_px,
+                k.radius_px.unwrap_or(0.0)
+            ));
+        }
+        if let Some(hi) = k.mu_range.map(|r| r.1).filter(|&m| m > 1.0) {
+            out.push(format!(
+                "warning: mu reaches {hi:.3} > 1: there the blur centre leaves the blur disc"
+            ));
+        }
+        let fitted: Vec<&ChannelNoise> = self
+            .noise
+            .iter()
+            .filter(|n| n.full_well_e.is_some())
+            .collect();
+        if !fitted.is_empty() {
+            let fw: Vec<String> = fitted
+                .iter()
+                .map(|n| match n.full_well_e {
+                    Some(f) if f.is_finite() && f < 1e12 => format!("{f:.0} e-"),
+                    _ => "no shot noise".into(),
+                })
+                .collect();
+            let rn: Vec<String> = fitted
+                .iter()
+                .map(|n| format!("{:.5}", n.read_noise.unwrap_or(0.0)))
+                .collect();
+            out.push(format!(
+                "fitted noise (Poisson-Gaussian): full well {}, read noise {}",
+                fw.join(", "),
+                rn.join(", ")
+            ));
+        }
+        let est: Vec<String> = self
+            .noise
+            .iter()
+            .filter(|n| n.estimated)
+            .map(|n| format!("{:.5}", n.sigma))
+            .collect();
+        if !est.is_empty() {
+            out.push(format!("estimated noise sigma: {}", est.join(", ")));
+        }
+        if self.saturated_px > 0 {
+            let how = if self.saturated_masked {
+                "left out of the data (unknown)".to_string()
+            } else {
+                format!(
+                    "treated as data by {} (the default method leaves them out)",
+                    self.method
+                )
+            };
+            out.push(format!(
+                "{} saturated pixel values ({:.2}%) {how}",
+                self.saturated_px,
+                100.0 * self.saturated_px as f64 / self.values.max(1) as f64
+            ));
+        }
+        if self.tiles > 1 {
+            out.push(format!("processed in {} tiles per channel", self.tiles));
+        }
+        if self.clipped_values > 0 {
+            out.push(format!(
+                "clipped {} of {} values ({:.2}%) to [0, 1]",
+                self.clipped_values,
+                self.values,
+                100.0 * self.clipped_values as f64 / self.values.max(1) as f64
+            ));
+        }
+        out
+    }
+}
+
+/// The method of `method`'s kind with the noise sigma `sigma` given (for a
+/// method that uses a sigma).
+fn with_sigma(method: &Method, sigma: f64) -> Method {
+    match *method {
+        Method::Wiener {
+            nsr: WienerNsr::FromNoise(_),
+        } => Method::Wiener {
+            nsr: WienerNsr::FromNoise(Noise::Sigma(sigma)),
+        },
+        Method::HyperLaplacian { .. } => Method::HyperLaplacian {
+            noise: Noise::Sigma(sigma),
+        },
+        Method::Tv { .. } => Method::Tv {
+            noise: Noise::Sigma(sigma),
+        },
+        other => other,
+    }
+}
+
+fn kind_name(k: MethodKind) -> &'static str {
+    match k {
+        MethodKind::Wiener => "wiener",
+        MethodKind::HyperLaplacian => "hyper-laplacian",
+        MethodKind::Tv => "tv",
+        MethodKind::RichardsonLucy => "richardson-lucy",
+    }
+}
+
+/// Deblurs `photo` as `req` says: per channel, the noise (given, or fitted:
+/// [`noise::estimate`]), the data weights (0 at saturated pixels, for the
+/// sparse prior), the kernel source's kernel ([`Deconvolver`], tiled when
+/// large) or kernel field ([`SpaceVariantDeconvolver`]); then the result is
+/// clipped to `[0, 1]` and encoded with `req.out_transfer` (default: the
+/// photograph's transfer function). `progress(done, total)` is called as
+/// work completes, over all channels.
+///
+/// # Errors
+/// The kernel source's errors ([`KernelSource::resolve`]); [`Error::Invalid`]
+/// for out-of-range method parameters.
+pub fn deblur_photo(
+    photo: &Photo,
+    req: &DeblurRequest,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<(Image, DeblurReport)> {
+    req.method.validate()?;
+    let image = &photo.image;
+    let (kernels, summary) = req.kernel.resolve(image.dim())?;
+    let masked = matches!(
+        req.method,
+        Method::HyperLaplacian { .. } | Method::Tv { .. }
+    );
+    let channels = image.channels();
+    // Saturated pixels of each channel, for the sparse prior: with one
+    // kernel, one-sided data (the clip level bounds the blurred image from
+    // below, RunOptions::saturated); with a kernel field, unknown (weight 0).
+    let saturated: Vec<Option<&Array2<bool>>> = (0..channels)
+        .map(|c| photo.saturated.get(c).filter(|_| masked))
+        .collect();
+
+    let mut noises = Vec::with_capacity(channels);
+    let mut methods = Vec::with_capacity(channels);
+    for (c, plane) in image.planes().iter().enumerate() {
+        let (n, method) = match req.method.noise() {
+            None => (None, req.method),
+            Some(Noise::Sigma(s)) => (
+                Some(ChannelNoise {
+                    sigma: s,
+                    estimated: false,
+                    full_well_e: None,
+                    read_noise: None,
+                    sigma_range: None,
+                }),
+                req.method,
+            ),
+            Some(Noise::Estimate) => {
+                let (n, _) = noise::estimate(plane, photo.saturated.get(c));
+                (Some(n), with_sigma(&req.method, n.sigma))
+            }
+        };
+        noises.extend(n);
+        methods.push(method);
+    }
+    // Progress over all channels: each channel reports its own (done, total).
+    let channel_progress = |c: usize| {
+        move |done: usize, total: usize| {
+            progress(c * total + done, channels * total);
+        }
+    };
+    let opts = DeblurOptions {
+        method: req.method,
+        boundary: req.boundary,
+        ..DeblurOptions::default()
+    };
+    let mut planes = Vec::with_capacity(channels);
+    let mut tiles = 1;
+    match &kernels {
+        Kernels::Single(k) => {
+            let whole = Deconvolver::<f32>::new(image.dim(), k, req.boundary)?;
+            for (c, plane) in image.planes().iter().enumerate() {
+                let p = channel_progress(c);
+                let (out, ch) =
+                    deblur_channel(&whole, plane, &methods[c], None, saturated[c], &opts, &p)?;
+                tiles = ch.tiles;
+                planes.push(out);
+            }
+        }
+        Kernels::Field(field) => {
+            if req.boundary == Boundary::Circular
+                && image.dim().0 * image.dim().1 > opts.max_untiled_pixels
+            {
+                return Err(Error::invalid(
+                    "boundary",
+                    "circular boundaries cannot be tiled; the image is larger than the untiled limit",
+                ));
+            }
+            let d = SpaceVariantDeconvolver::<f32>::new(field, req.boundary);
+            for (c, plane) in image.planes().iter().enumerate() {
+                let p = channel_progress(c);
+                let weights = saturated[c].map(|m| m.mapv(|s| if s { 0.0 } else { 1.0 }));
+                planes.push(d.run_with(plane, &methods[c], weights.as_ref(), &p)?);
+            }
+        }
+    }
+    let mut out = Image::from_planes(planes);
+    let clipped = out.clip_to_unit();
+    let out_transfer = req.out_transfer.unwrap_or(photo.transfer);
+    out_transfer.encode_image(&mut out);
+    let values = (image.height() * image.width() * channels) as u64;
+    let report = DeblurReport {
+        method: kind_name(req.method.kind()),
+        kernel: summary,
+        noise: noises,
+        saturated_px: photo.saturated_count(),
+        saturated_masked: masked,
+        tiles,
+        clipped_values: clipped,
+        values,
+        out_transfer: out_transfer.to_string(),
+    };
+    Ok((out, report))
+}

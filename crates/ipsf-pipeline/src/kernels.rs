@@ -1,0 +1,380 @@
+//! Kernel sources: a kernel array, the closed-form IPSF of a given size, or
+//! the kernel(s) a camera file gives (one for a telecentric lens, a field
+//! over the frame for a perspective lens).
+
+use std::str::FromStr;
+
+use ipsf_core::{Error, Result};
+use ipsf_optics::Camera;
+use ipsf_psf::{LinearMotion, Sizing, ipsf_analytic};
+use ipsf_restore::{Kernel, KernelField};
+use ndarray::Array2;
+use serde::Serialize;
+
+/// A region of the sensor, `X,Y,W,H` in sensor pixels (top-left corner and
+/// size): the frame of a photograph cropped from the full sensor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Crop {
+    /// Column of the region's first pixel on the sensor.
+    pub x_px: usize,
+    /// Row of the region's first pixel on the sensor.
+    pub y_px: usize,
+    /// Width, px.
+    pub width_px: usize,
+    /// Height, px.
+    pub height_px: usize,
+}
+
+impl FromStr for Crop {
+    type Err = String;
+
+    /// Parses `X,Y,W,H` (non-negative integers, `W` and `H` positive).
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let bad = || format!("expected X,Y,W,H in sensor pixels (W, H > 0), got '{s}'");
+        let v: Vec<usize> = s
+            .split(',')
+            .map(|p| p.trim().parse::<usize>())
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|_| bad())?;
+        match v[..] {
+            [x, y, w, h] if w > 0 && h > 0 => Ok(Crop {
+                x_px: x,
+                y_px: y,
+                width_px: w,
+                height_px: h,
+            }),
+            _ => Err(bad()),
+        }
+    }
+}
+
+/// Where the deblurring kernel comes from.
+#[derive(Clone, Debug)]
+pub enum KernelSource {
+    /// A kernel array (read from a file, or given by the caller); one that
+    /// does not sum to 1 is normalised, with a note. `name` labels errors
+    /// (the file name).
+    Array {
+        /// The kernel, odd N x N.
+        kernel: Array2<f64>,
+        /// What to call it in messages.
+        name: String,
+    },
+    /// The closed-form IPSF of linear motion ([`ipsf_analytic`], the whole
+    /// support): exactly the kernel `ipsf kernel --radius R [--mu M --angle
+    /// A] [--focus-offset F]` writes.
+    Ipsf(LinearMotion),
+    /// The kernels of a camera model at one depth.
+    Camera {
+        /// The camera (lens, sensor, sweep).
+        camera: Box<Camera>,
+        /// Object depth, mm; by default the camera's focus distance.
+        depth_mm: Option<f64>,
+        /// The region of the sensor the photograph shows; by default the
+        /// whole sensor.
+        crop: Option<Crop>,
+    },
+}
+
+/// The kernel(s) to deblur with.
+#[derive(Clone, Debug)]
+pub enum Kernels {
+    /// One kernel for the whole frame.
+    Single(Kernel),
+    /// A kernel per grid cell, interpolated between the cell centres.
+    Field(KernelField),
+}
+
+/// What the kernel source gave, for the user.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct KernelSummary {
+    /// `"file"`, `"ipsf"`, `"camera"`.
+    pub source: &'static str,
+    /// The kernel array's name (its file), for an array source.
+    pub name: Option<String>,
+    /// Side of the (largest) kernel, px.
+    pub side_px: usize,
+    /// Grid cells `(rows, cols)`; `(1, 1)` for one kernel.
+    pub cells: (usize, usize),
+    /// Blur radius `R = s_b T / 2`, px (closed-form sources).
+    pub radius_px: Option<f64>,
+    /// Smallest and largest speed ratio over the cells (closed-form sources).
+    pub mu_range: Option<(f64, f64)>,
+    /// The sum of a kernel array that had to be normalised to 1.
+    pub normalised_from: Option<f64>,
+}
+
+/// The largest change of the speed ratio between neighbouring cell
+/// centres of a camera's kernel field. The moving-point IPSF changes by
+/// about 10% in L1 for a change of 0.1 in mu near mu = 0.5 (the report's
+/// Fig. 2 curve), so the blur the hat windows interpolate between two
+/// cells stays close to the true one.
+pub const FIELD_MU_STEP: f64 = 0.1;
+
+/// Most cells per axis of a camera's kernel field (bounds the cost of the
+/// space-variant model: one FFT patch per cell).
+pub const FIELD_MAX_CELLS_PER_AXIS: usize = 16;
+
+impl KernelSource {
+    /// The kernel(s) for a frame of `frame = (height, width)` pixels.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a kernel that is not odd and square, has no
+    /// positive sum, or is larger than the frame; for a camera, a frame
+    /// that is not the sensor's size (or the crop's), a crop outside the
+    /// sensor, no focus sweep, a depth outside the sweep, or kernels over
+    /// the size limits (naming the cell and its mu).
+    pub fn resolve(&self, frame: (usize, usize)) -> Result<(Kernels, KernelSummary)> {
+        match self {
+            KernelSource::Array { kernel, name } => {
+                // A kernel of the wrong shape, or larger than the frame, is
+                // a bad argument; one that cannot be normalised (no
+                // positive sum) is bad data.
+                let bad_data = |e: Error| Error::format(name.clone(), e.to_string());
+                let bad_arg = |e: Error| Error::invalid(name.clone(), e.to_string());
+                let (k, normalised_from) = if (kernel.sum() - 1.0).abs() <= 1e-6 {
+                    (Kernel::new(kernel.clone()).map_err(bad_arg)?, None)
+                } else {
+                    let (k, s) = Kernel::normalized(kernel.clone()).map_err(bad_data)?;
+                    (k, Some(s))
+                };
+                k.check_fits(frame).map_err(bad_arg)?;
+                let summary = KernelSummary {
+                    source: "file",
+                    name: Some(name.clone()),
+                    side_px: k.side(),
+                    cells: (1, 1),
+                    radius_px: None,
+                    mu_range: None,
+                    normalised_from,
+                };
+                Ok((Kernels::Single(k), summary))
+            }
+            KernelSource::Ipsf(m) => {
+                let k = ipsf_analytic(m, &Sizing::auto())?.kernel;
+                let k = Kernel::new(k)?;
+                k.check_fits(frame)
+                    .map_err(|e| Error::invalid("radius", e.to_string()))?;
+                let summary = KernelSummary {
+                    source: "ipsf",
+                    name: None,
+                    side_px: k.side(),
+                    cells: (1, 1),
+                    radius_px: Some(m.radius_px),
+                    mu_range: Some((m.mu, m.mu)),
+                    normalised_from: None,
+                };
+                Ok((Kernels::Single(k), summary))
+            }
+            KernelSource::Camera {
+                camera,
+                depth_mm,
+                crop,
+            } => camera_kernels(camera, frame, *depth_mm, *crop),
+        }
+    }
+}
+
+/// The kernels of `camera` at `depth_mm` for a frame that is the whole
+/// sensor or `crop` of it: [`camera_kernel_field`] on a grid fine enough
+/// that mu changes by at most [`FIELD_MU_STEP`] between neighbouring cells
+/// (at most [`FIELD_MAX_CELLS_PER_AXIS`] per axis); one kernel when the
+/// field is constant (a telecentric lens).
+fn camera_kernels(
+    camera: &Camera,
+    frame: (usize, usize),
+    depth_mm: Option<f64>,
+    crop: Option<Crop>,
+) -> Result<(Kernels, KernelSummary)> {
+    let (sw, sh) = camera.sensor_px();
+    let (h, w) = frame;
+    let region = crop.unwrap_or(Crop {
+        x_px: 0,
+        y_px: 0,
+        width_px: sw,
+        height_px: sh,
+    });
+    if region.x_px + region.width_px > sw || region.y_px + region.height_px > sh {
+        return Err(Error::invalid(
+            "camera-crop",
+            format!(
+                "{},{},{},{} reaches outside the camera's {sw} x {sh} px sensor",
+                region.x_px, region.y_px, region.width_px, region.height_px
+            ),
+        ));
+    }
+    if (region.width_px, region.height_px) != (w, h) {
+        let what = if crop.is_some() {
+            "the --camera-crop region"
+        } else {
+            "the camera's sensor (give --camera-crop X,Y,W,H for a region of it)"
+        };
+        return Err(Error::invalid(
+            "camera",
+            format!(
+                "the image is {w} x {h} px but {what} is {} x {} px",
+                region.width_px, region.height_px
+            ),
+        ));
+    }
+    // The optical axis (sensor centre) in the frame's array coordinates.
+    let (cx, cy) = camera.centre_px();
+    let axis_px = (cy - region.y_px as f64, cx - region.x_px as f64);
+    let depth = depth_mm.unwrap_or_else(|| camera.focus_mm());
+    let grid = field_grid(camera, frame, axis_px, depth)?;
+    let (field, motions) = camera_kernel_field(camera, frame, grid, depth_mm, axis_px)?;
+    let mu_lo = motions.iter().map(|m| m.mu).fold(f64::INFINITY, f64::min);
+    let mu_hi = motions.iter().map(|m| m.mu).fold(0.0, f64::max);
+    let summary = KernelSummary {
+        source: "camera",
+        name: None,
+        side_px: field.kernel(0, 0).side(),
+        cells: field.grid(),
+        radius_px: motions.first().map(|m| m.radius_px),
+        mu_range: Some((mu_lo, mu_hi)),
+        normalised_from: None,
+    };
+    if field.is_constant() {
+        let k = field.kernel(0, 0).clone();
+        return Ok((
+            Kernels::Single(k),
+            KernelSummary {
+                cells: (1, 1),
+                ..summary
+            },
+        ));
+    }
+    Ok((Kernels::Field(field), summary))
+}
+
+/// Cells per axis so that mu changes by at most [`FIELD_MU_STEP`] between
+/// neighbouring cell centres: mu is `|dr/dt| / s_b`, which for a sweep of
+/// a perspective lens grows with the image radius, so the step along an
+/// axis is at most the change of mu over the frame's extent on that axis
+/// divided by the cells. One cell when mu does not change (telecentric).
+fn field_grid(
+    camera: &Camera,
+    frame: (usize, usize),
+    axis_px: (f64, f64),
+    depth_mm: f64,
+) -> Result<(usize, usize)> {
+    camera.check_depth(depth_mm)?;
+    let sb = camera.blur_speed_px_per_s(depth_mm);
+    if sb <= 0.0 {
+        return Ok((1, 1));
+    }
+    let t_f = camera.focus_time_s(depth_mm).unwrap_or(0.0);
+    let mu_at = |r_px: f64| camera.radial_speed_px_per_s(r_px, depth_mm, t_f).abs() / sb;
+    let cells = |n: usize, c: f64| {
+        // The extent of the frame on this axis, from the axis: mu changes
+        // by at most mu(extent) across it (mu grows with the radius).
+        let extent = c.abs().max((n as f64 - 1.0 - c).abs());
+        let span = mu_at(extent) - mu_at(0.0);
+        ((span / FIELD_MU_STEP).ceil() as usize).clamp(1, FIELD_MAX_CELLS_PER_AXIS.min(n))
+    };
+    Ok((cells(frame.0, axis_px.0), cells(frame.1, axis_px.1)))
+}
+
+/// The kernel field that `camera`'s model gives at depth `depth_mm`
+/// (default: its focus distance) over a frame of `grid = (rows, cols)`
+/// cells, with the optical axis at `axis_px = (y, x)` in the frame's array
+/// coordinates (the sensor centre; `((H - 1) / 2, (W - 1) / 2)` for the
+/// whole sensor). At each cell centre: the closed-form IPSF
+/// ([`ipsf_analytic`]) of a static point moving radially at the image
+/// speed the sweep gives it there ([`Camera::radial_speed_px_per_s`] at
+/// the depth's focus time), so `mu = |dr/dt| / s_b` grows with the
+/// distance from the axis and the direction points away from it (towards
+/// it when the image shrinks), with `R = s_b T / 2` and the depth's focus
+/// offset (clamped to `[-1, 1]`). All kernels get the size of the largest
+/// one. For a lens whose magnification does not change during the sweep
+/// (telecentric) every cell has the static IPSF, and the field is one
+/// cell. Returns the field and the motion of each cell (row-major).
+///
+/// # Errors
+/// [`Error::Invalid`] naming `camera` without a focus sweep or for a depth
+/// out of the sweep's range; the kernel's error, with the cell and its mu,
+/// when the motion makes the kernel exceed the size limit
+/// ([`ipsf_core::Limits::max_kernel_side`]) or larger than the frame.
+pub fn camera_kernel_field(
+    camera: &Camera,
+    frame: (usize, usize),
+    grid: (usize, usize),
+    depth_mm: Option<f64>,
+    axis_px: (f64, f64),
+) -> Result<(KernelField, Vec<LinearMotion>)> {
+    let depth = depth_mm.unwrap_or_else(|| camera.focus_mm());
+    camera.check_depth(depth)?;
+    let sb = camera.blur_speed_px_per_s(depth);
+    if sb <= 0.0 {
+        return Err(Error::invalid(
+            "camera",
+            "has no focus sweep: no IPSF to deblur with",
+        ));
+    }
+    let radius_px = camera.kernel_radius_px(depth);
+    let focus_offset = camera.focus_offset(depth).unwrap_or(0.0).clamp(-1.0, 1.0);
+    let t_f = camera.focus_time_s(depth).unwrap_or(0.0);
+    let (h, w) = frame;
+    let (cy, cx) = axis_px;
+    let static_lens = camera.radial_speed_px_per_s(1.0, depth, t_f) == 0.0;
+    let grid = if static_lens { (1, 1) } else { grid };
+    let motion_at = |y: f64, x: f64| {
+        let (dx, dy) = (x - cx, y - cy);
+        let r = dx.hypot(dy);
+        let speed = camera.radial_speed_px_per_s(r, depth, t_f);
+        // Outward is (dx, dy); the angle convention is (cos a, -sin a).
+        let mut angle_deg = (-dy).atan2(dx).to_degrees();
+        if speed < 0.0 {
+            angle_deg += 180.0;
+        }
+        LinearMotion {
+            radius_px,
+            mu: speed.abs() / sb,
+            angle_deg,
+            focus_offset,
+        }
+    };
+    let motions: Vec<LinearMotion> = (0..grid.0)
+        .flat_map(|i| (0..grid.1).map(move |j| (i, j)))
+        .map(|(i, j)| {
+            let (y, x) = KernelField::cell_centre_px(frame, grid, i, j);
+            motion_at(y, x)
+        })
+        .collect();
+    let in_cell = |n: usize, e: Error| {
+        Error::invalid(
+            "camera",
+            format!(
+                "kernel of cell (row {}, column {}) at mu = {:.2}: {e}",
+                n / grid.1,
+                n % grid.1,
+                motions[n].mu
+            ),
+        )
+    };
+    let mut side = 1;
+    for (n, m) in motions.iter().enumerate() {
+        m.validate().map_err(|e| in_cell(n, e))?;
+        let s = Sizing::auto()
+            .resolve(m.support_half_extent_px())
+            .map_err(|e| in_cell(n, e))?;
+        side = side.max(s);
+    }
+    if side > h.min(w) {
+        return Err(Error::invalid(
+            "camera",
+            format!("its kernels need {side} x {side} px, more than the {h} x {w} frame"),
+        ));
+    }
+    use rayon::prelude::*;
+    let kernels = motions
+        .par_iter()
+        .enumerate()
+        .map(|(n, m)| {
+            ipsf_analytic(m, &Sizing::fixed(side))
+                .map(|k| k.kernel)
+                .map_err(|e| in_cell(n, e))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok((KernelField::new(frame, grid, kernels)?, motions))
+}
