@@ -1177,3 +1177,176 @@ fn simulate_frame_size_overflow_is_refused() {
     let (out, _d) = simulate_text(&text, &[]);
     sim_fails(&out, &["scene.toml", "width_px"]);
 }
+
+/// `ipsf deblur IN ARGS --out OUT` (no kernel flag added).
+fn deblur_with(img: &Path, out: &Path, args: &[&str]) -> std::process::Output {
+    ipsf()
+        .arg("deblur")
+        .arg(img)
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+/// The kernel-source and photograph flags: one line, exit 2 for usage and
+/// 1 for data, nothing written and the input unchanged.
+#[test]
+fn deblur_kernel_source_and_photo_flags_refuse_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let (img, k) = deblur_inputs(dir.path());
+    let before = std::fs::read(&img).unwrap();
+    let o = dir.path().join("out.png");
+    let ks = k.to_str().unwrap();
+    let cam = paper_camera();
+    let cam = cam.to_str().unwrap();
+    let usage: &[(&[&str], &[&str])] = &[
+        (&[], &["--kernel", "--radius", "--camera"]),
+        (
+            &["--kernel", ks, "--radius", "3"],
+            &["--kernel and --radius"],
+        ),
+        (
+            &["--radius", "3", "--camera", cam],
+            &["--radius and --camera"],
+        ),
+        (&["--kernel", ks, "--mu", "0.5"], &["--mu", "--radius"]),
+        (
+            &["--kernel", ks, "--focus-offset", "0.5"],
+            &["--focus-offset"],
+        ),
+        (
+            &["--radius", "3", "--depth-mm", "60"],
+            &["--depth-mm", "--camera"],
+        ),
+        (
+            &["--kernel", ks, "--camera-crop", "0,0,8,8"],
+            &["--camera-crop"],
+        ),
+        (&["--radius", "0"], &["--radius"]),
+        (&["--radius", "-2"], &["--radius"]),
+        (&["--radius", "nan"], &["--radius"]),
+        (
+            &["--radius", "3", "--focus-offset", "1.5"],
+            &["--focus-offset"],
+        ),
+        (&["--radius", "3", "--mu", "-0.5"], &["--mu"]),
+        (&["--radius", "3", "--angle", "30"], &["--angle", "--mu"]),
+        (&["--radius", "3", "--transfer", "bogus"], &["--transfer"]),
+        (
+            &["--radius", "3", "--out-transfer", "gamma:0"],
+            &["--out-transfer"],
+        ),
+        (&["--radius", "3", "--saturation", "2"], &["--saturation"]),
+        (&["--radius", "3", "--saturation", "abc"], &["--saturation"]),
+        (
+            &["--camera", cam, "--camera-crop", "1,2,3"],
+            &["--camera-crop"],
+        ),
+        (
+            &["--camera", cam, "--camera-crop", "0,0,0,64"],
+            &["--camera-crop"],
+        ),
+        (&["--camera", cam, "--depth-mm", "-1"], &["--depth-mm"]),
+        // The 64 x 64 image is not the 512 x 512 sensor: both sizes named.
+        (
+            &["--camera", cam],
+            &["64 x 64", "512 x 512", "--camera-crop"],
+        ),
+        (
+            &["--camera", cam, "--camera-crop", "480,0,64,64"],
+            &["camera-crop", "outside"],
+        ),
+        // A depth the sweep brings closer than the lens allows.
+        (
+            &[
+                "--camera",
+                cam,
+                "--camera-crop",
+                "0,0,64,64",
+                "--depth-mm",
+                "1",
+            ],
+            &["depth_mm"],
+        ),
+        // Kernels larger than the frame.
+        (
+            &["--camera", cam, "--camera-crop", "0,0,40,40"],
+            &["40 x 40"],
+        ),
+    ];
+    for (args, names) in usage {
+        let out = deblur_with(&img, &o, args);
+        assert_fails(&out, 2, names);
+        assert!(!o.exists(), "{args:?} wrote the output");
+    }
+    // Data errors: a camera file that does not exist or is not TOML.
+    let missing = dir.path().join("nope.toml");
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "lens = [").unwrap();
+    for c in [&missing, &bad] {
+        let out = deblur_with(&img, &o, &["--camera", c.to_str().unwrap()]);
+        let code = out.status.code();
+        assert_fails(
+            &out,
+            code.unwrap_or(0),
+            &[c.file_name().unwrap().to_str().unwrap()],
+        );
+        assert_eq!(code, Some(1), "camera file {c:?}");
+    }
+    // Outputs the command cannot write, and an output equal to the camera file.
+    assert_fails(
+        &deblur_with(&img, &dir.path().join("o.jpg"), &["--radius", "3"]),
+        2,
+        &["o.jpg"],
+    );
+    let cam_copy = dir.path().join("cam.toml");
+    std::fs::write(&cam_copy, paper_camera_text()).unwrap();
+    assert_fails(
+        &deblur_with(&img, &cam_copy, &["--camera", cam_copy.to_str().unwrap()]),
+        2,
+        &["cam.toml"],
+    );
+    assert_eq!(std::fs::read(&img).unwrap(), before);
+    assert_eq!(
+        names_in(dir.path()),
+        vec!["bad.toml", "cam.toml", "in.png", "k.npy"]
+    );
+}
+
+/// A DNG holds linear raw data: a transfer function other than linear is
+/// refused by name; deblurred as linear, its clipped photosites are
+/// counted as saturated pixels.
+#[test]
+fn deblur_dng_is_linear_and_reports_its_clipped_pixels() {
+    let dir = tempfile::tempdir().unwrap();
+    let dng =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/ipsf-core/tests/data/dng/rggb.dng");
+    let o = dir.path().join("out.npy");
+    assert_fails(
+        &deblur_with(&dng, &o, &["--radius", "2", "--transfer", "srgb"]),
+        2,
+        &["rggb.dng", "DNG", "transfer"],
+    );
+    assert!(!o.exists());
+    let out = deblur_with(
+        &dng,
+        &o,
+        &["--radius", "2", "--noise-sigma", "0.01", "--json"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let sat = report["saturated_px"].as_u64().unwrap();
+    assert!(sat > 0, "{report}");
+    assert_eq!(report["saturated_masked"], true);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("saturated") && err.contains("left out"),
+        "{err}"
+    );
+}

@@ -103,21 +103,19 @@ impl DeblurReport {
             .filter(|n| n.full_well_e.is_some())
             .collect();
         if !fitted.is_empty() {
-            let fw: Vec<String> = fitted
+            let per_channel: Vec<String> = fitted
                 .iter()
-                .map(|n| match n.full_well_e {
-                    Some(f) if f.is_finite() && f < 1e12 => format!("{f:.0} e-"),
-                    _ => "no shot noise".into(),
+                .map(|n| {
+                    let shot = match n.full_well_e {
+                        Some(f) if f.is_finite() && f < 1e12 => format!("full well {f:.0} e-"),
+                        _ => "no shot noise".into(),
+                    };
+                    format!("{shot}, read noise {:.5}", n.read_noise.unwrap_or(0.0))
                 })
                 .collect();
-            let rn: Vec<String> = fitted
-                .iter()
-                .map(|n| format!("{:.5}", n.read_noise.unwrap_or(0.0)))
-                .collect();
             out.push(format!(
-                "fitted noise (Poisson-Gaussian): full well {}, read noise {}",
-                fw.join(", "),
-                rn.join(", ")
+                "fitted noise (Poisson-Gaussian): {}",
+                per_channel.join("; ")
             ));
         }
         let est: Vec<String> = self
