@@ -185,3 +185,87 @@ fn main() -> ExitCode {
         }
     }
 }
+
+#[cfg(test)]
+mod readme {
+    //! Every command of the README that starts with `ipsf ` names a real
+    //! subcommand and only flags that subcommand has, so a documented flag
+    //! that does not exist fails the tests; commands written without
+    //! optional parts (`[...]`, `a|b`, `...`) must parse whole.
+
+    use clap::{CommandFactory, Parser};
+
+    /// The lines of the README's code blocks (indented by four spaces or
+    /// inside ``` fences) that start with `ipsf `, trailing `# comments`
+    /// removed.
+    fn commands(readme: &str) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut fenced = false;
+        for line in readme.lines() {
+            if line.trim_start().starts_with("```") {
+                fenced = !fenced;
+                continue;
+            }
+            let code = if fenced {
+                line.trim_start()
+            } else if let Some(rest) = line.strip_prefix("    ") {
+                rest.trim_start()
+            } else {
+                continue;
+            };
+            // `ipsf design: FILE` and the like are a command's output.
+            let is_output = code
+                .split_whitespace()
+                .nth(1)
+                .is_some_and(|w| w.ends_with(':'));
+            if let Some(cmd) = code.strip_prefix("ipsf ").filter(|_| !is_output) {
+                let cmd = cmd.split(" # ").next().unwrap_or(cmd).trim();
+                out.push(format!("ipsf {cmd}"));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn readme_commands_use_only_existing_flags() {
+        let readme = include_str!("../README.md");
+        let cmds = commands(readme);
+        assert!(cmds.len() >= 12, "found only {} commands", cmds.len());
+        let cli = super::Cli::command();
+        let globals: Vec<String> = cli
+            .get_arguments()
+            .filter_map(|a| a.get_long().map(str::to_string))
+            .collect();
+        for cmd in &cmds {
+            let words: Vec<&str> = cmd.split_whitespace().collect();
+            let sub_name = words[1];
+            let sub = cli
+                .find_subcommand(sub_name)
+                .unwrap_or_else(|| panic!("README: `{cmd}`: no subcommand `{sub_name}`"));
+            let flags: Vec<String> = sub
+                .get_arguments()
+                .filter_map(|a| a.get_long().map(str::to_string))
+                .chain(globals.iter().cloned())
+                .chain(["help".to_string()])
+                .collect();
+            for w in &words[2..] {
+                let w = w.trim_matches(|c| c == '[' || c == ']' || c == '(' || c == ')');
+                for part in w.split('|') {
+                    if let Some(flag) = part.strip_prefix("--") {
+                        let flag = flag.split('=').next().unwrap_or(flag);
+                        assert!(
+                            flags.iter().any(|f| f == flag),
+                            "README: `{cmd}`: `ipsf {sub_name}` has no flag --{flag}"
+                        );
+                    }
+                }
+            }
+            let optional = cmd.contains('[') || cmd.contains('|') || cmd.contains("...");
+            if !optional {
+                if let Err(e) = super::Cli::try_parse_from(&words) {
+                    panic!("README: `{cmd}` does not parse: {e}");
+                }
+            }
+        }
+    }
+}

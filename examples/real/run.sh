@@ -7,16 +7,22 @@
 # photograph taken by the same camera.
 #
 #   sh examples/real/run.sh [OUTDIR]      (default out/real)
+#
+# IPSF and REAL_CAMERA may name already-built binaries (the `ipsf` command
+# and the ipsf-calib example `real_camera`); by default both are built in
+# release mode first. TARGET_SIZE (default 150x112 cells) sets the target.
 set -eu
 out=${1:-out/real}
 mkdir -p "$out"
-cargo build --release --quiet --bin ipsf
-cargo build --release --quiet -p ipsf-calib --example real_camera
-ipsf=target/release/ipsf
-camera=target/release/examples/real_camera
+if [ -z "${IPSF:-}" ] || [ -z "${REAL_CAMERA:-}" ]; then
+    cargo build --release --quiet --bin ipsf
+    cargo build --release --quiet -p ipsf-calib --example real_camera
+fi
+ipsf=${IPSF:-target/release/ipsf}
+camera=${REAL_CAMERA:-target/release/examples/real_camera}
 
 # 1. The target (print it; here the camera below photographs it).
-$ipsf target --out "$out/target.png" --size 150x112 --seed 11
+$ipsf target --out "$out/target.png" --size "${TARGET_SIZE:-150x112}" --seed 11
 # 2. The camera's shot of the target, and a photograph to deblur.
 $camera "$out/target.png" "$out"
 # 3. Calibrate.
