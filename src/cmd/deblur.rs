@@ -5,7 +5,7 @@
 //!                 | --camera CAMERA.toml [--depth-mm D] [--camera-crop X,Y,W,H])
 //!                [--method wiener|hyper-laplacian|tv|richardson-lucy]
 //!                [--nsr X | --noise-sigma S] [--iterations N] [--boundary reflect|circular]
-//!                [--transfer T] [--out-transfer T] [--saturation LEVEL|none] [--json]
+//!                [--noise-weights] [--transfer T] [--out-transfer T] [--saturation LEVEL|none] [--json]
 //!                --out OUT
 //! ```
 //!
@@ -79,6 +79,12 @@ pub struct Args {
     /// default, fitted per channel (Poisson-Gaussian: shot and read noise).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub noise_sigma: Option<f64>,
+    /// With the noise fitted: weight each pixel's data by its own noise
+    /// level (shot noise grows with the signal) instead of one RMS sigma per
+    /// channel. Sparse-prior methods only; slower (about 5x), +0.1 to 0.3 dB
+    /// on shot-noise captures.
+    #[arg(long)]
+    pub noise_weights: bool,
     /// Richardson-Lucy iterations (>= 1). By default, 30.
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub iterations: Option<i64>,
@@ -220,6 +226,11 @@ fn transfer_flag(name: &str, v: &Option<String>) -> anyhow::Result<Option<Transf
 /// Runs `ipsf deblur`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     // The library names the parameter; the command line names its flag.
+    if args.noise_weights && args.noise_sigma.is_some() {
+        crate::usage!(
+            "--noise-weights weights by the fitted noise; it does not apply with --noise-sigma"
+        );
+    }
     let method = match Method::from_flags(args.method, args.nsr, args.noise_sigma, args.iterations)
     {
         Ok(m) => m,
@@ -251,6 +262,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         method,
         boundary: args.boundary.unwrap_or_default(),
         out_transfer,
+        noise_weights: args.noise_weights,
     };
     let bar = (method.kind() != MethodKind::Wiener)
         .then(|| crate::cmd::progress::bar(0, "deblurring [{bar:30}] {pos}/{len} {elapsed}"));

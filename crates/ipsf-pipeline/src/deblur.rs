@@ -1,7 +1,7 @@
 //! The pipeline: photograph in linear light -> noise model -> kernel(s) ->
 //! deblur -> clip -> encode.
 
-use ipsf_core::{Error, Image, Result, Transfer};
+use ipsf_core::{Error, Image, Plane, Result, Transfer};
 use ipsf_restore::{
     Boundary, DeblurOptions, Deconvolver, Method, MethodKind, Noise, SpaceVariantDeconvolver,
     WienerNsr, deblur_channel,
@@ -26,6 +26,12 @@ pub struct DeblurRequest {
     pub boundary: Boundary,
     /// How to encode the result; by default as the input was encoded.
     pub out_transfer: Option<Transfer>,
+    /// With the noise fitted and the sparse prior: weight each pixel's data
+    /// by its own noise level ([`noise::weights`]) instead of one RMS sigma
+    /// for the channel. Measured +0.1 to +0.3 dB on shot-noise captures, at
+    /// about five times the time (conjugate-gradient steps in every
+    /// x-step). By default off.
+    pub noise_weights: bool,
 }
 
 impl DeblurRequest {
@@ -37,6 +43,7 @@ impl DeblurRequest {
             method: Method::default(),
             boundary: Boundary::default(),
             out_transfer: None,
+            noise_weights: false,
         }
     }
 }
@@ -64,6 +71,8 @@ pub struct DeblurReport {
     pub values: u64,
     /// How the result is encoded.
     pub out_transfer: String,
+    /// Whether each pixel's data was weighted by its fitted noise level.
+    pub noise_weights: bool,
 }
 
 impl DeblurReport {
@@ -218,6 +227,7 @@ pub fn deblur_photo(
 
     let mut noises = Vec::with_capacity(channels);
     let mut methods = Vec::with_capacity(channels);
+    let mut weights: Vec<Option<Plane>> = vec![None; channels];
     for (c, plane) in image.planes().iter().enumerate() {
         let (n, method) = match req.method.noise() {
             None => (None, req.method),
@@ -232,8 +242,15 @@ pub fn deblur_photo(
                 req.method,
             ),
             Some(Noise::Estimate) => {
-                let (n, _) = noise::estimate(plane, photo.saturated.get(c));
-                (Some(n), with_sigma(&req.method, n.sigma))
+                let (n, model) = noise::estimate(plane, photo.saturated.get(c));
+                match model.filter(|m| req.noise_weights && masked && m.a > 0.0) {
+                    Some(model) => {
+                        let (w, sigma_ref) = noise::weights(plane, &model);
+                        weights[c] = Some(w);
+                        (Some(n), with_sigma(&req.method, sigma_ref))
+                    }
+                    None => (Some(n), with_sigma(&req.method, n.sigma)),
+                }
             }
         };
         noises.extend(n);
@@ -257,8 +274,15 @@ pub fn deblur_photo(
             let whole = Deconvolver::<f32>::new(image.dim(), k, req.boundary)?;
             for (c, plane) in image.planes().iter().enumerate() {
                 let p = channel_progress(c);
-                let (out, ch) =
-                    deblur_channel(&whole, plane, &methods[c], None, saturated[c], &opts, &p)?;
+                let (out, ch) = deblur_channel(
+                    &whole,
+                    plane,
+                    &methods[c],
+                    weights[c].as_ref(),
+                    saturated[c],
+                    &opts,
+                    &p,
+                )?;
                 tiles = ch.tiles;
                 planes.push(out);
             }
@@ -275,8 +299,20 @@ pub fn deblur_photo(
             let d = SpaceVariantDeconvolver::<f32>::new(field, req.boundary);
             for (c, plane) in image.planes().iter().enumerate() {
                 let p = channel_progress(c);
-                let weights = saturated[c].map(|m| m.mapv(|s| if s { 0.0 } else { 1.0 }));
-                planes.push(d.run_with(plane, &methods[c], weights.as_ref(), &p)?);
+                // Saturated pixels are unknown (weight 0) with a field.
+                let w = match (weights[c].clone(), saturated[c]) {
+                    (w, None) => w,
+                    (w, Some(m)) => {
+                        let mut w = w.unwrap_or_else(|| Plane::ones(plane.dim()));
+                        w.zip_mut_with(m, |v, &s| {
+                            if s {
+                                *v = 0.0;
+                            }
+                        });
+                        Some(w)
+                    }
+                };
+                planes.push(d.run_with(plane, &methods[c], w.as_ref(), &p)?);
             }
         }
     }
@@ -295,6 +331,7 @@ pub fn deblur_photo(
         clipped_values: clipped,
         values,
         out_transfer: out_transfer.to_string(),
+        noise_weights: weights.iter().any(Option::is_some),
     };
     Ok((out, report))
 }

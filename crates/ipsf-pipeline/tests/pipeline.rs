@@ -351,6 +351,36 @@ fn estimated_noise_loses_little_against_the_true_sigma() {
     }
 }
 
+/// Per-pixel noise weights (`DeblurRequest::noise_weights`) beat one RMS
+/// sigma per channel on shot-noise captures: measured +0.16 and +0.17 dB at
+/// full wells of 4,000 and 8,000 e-.
+#[test]
+fn noise_weights_beat_the_rms_sigma_on_shot_noise() {
+    let n = 256;
+    let m = 40;
+    let k = static_kernel(10.0);
+    let big = scene(n + 2 * m, n + 2 * m, 8);
+    let (sharp, clean) = capture_of(&big, &k, m);
+    for (c, &(fw, rn)) in [(4000.0, 0.002), (8000.0, 0.005)].iter().enumerate() {
+        let y = noisy(&clean, rn, Some(fw), Some(16), 40 + c as u64);
+        let photo = linear_photo(&y);
+        let run = |noise_weights| {
+            let req = DeblurRequest {
+                noise_weights,
+                ..DeblurRequest::new(KernelSource::Ipsf(LinearMotion::static_point(10.0)))
+            };
+            let (out, report) = deblur_photo(&photo, &req, &|_, _| {}).unwrap();
+            assert_eq!(report.noise_weights, noise_weights);
+            psnr(&inner(&sharp, 16), &inner(&out.planes()[0], 16))
+        };
+        let (rms, weighted) = (run(false), run(true));
+        eprintln!(
+            "full well {fw}, read {rn}: RMS sigma {rms:.2} dB, noise weights {weighted:.2} dB"
+        );
+        assert!(weighted >= rms + 0.1, "{weighted:.2} vs {rms:.2} dB");
+    }
+}
+
 /// The same capture stored as linear 16-bit and as sRGB 8-bit: deblurred
 /// with the transfer function each was stored with, the results agree
 /// within 0.7 dB PSNR in linear light.
