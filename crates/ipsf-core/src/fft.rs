@@ -48,7 +48,9 @@ use std::sync::{Arc, Mutex, OnceLock};
 use ndarray::{Array2, ArrayView2};
 use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
-use rustfft::num_complex::Complex;
+/// The complex type of every spectrum (re-exported so that users of this
+/// module need no FFT crate of their own).
+pub use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 
 /// Floating-point types the FFTs run in (`f32`, `f64`).

@@ -2,10 +2,10 @@
 //! kernel's transfer function, and the solvers that run on it.
 
 use ipsf_core::Plane;
+use ipsf_core::fft::Complex;
 use ipsf_core::fft::{Crop, Fft2, Real, Spectrum, transfer_function};
 use ndarray::Array2;
 use rayon::prelude::*;
-use rustfft::num_complex::Complex;
 
 use crate::boundary::{Boundary, Geometry};
 use crate::kernel::Kernel;
@@ -342,7 +342,7 @@ impl<T: Real> Grid<T> {
             let kappa = T::of64(beta / p.lambda);
             for _ in 0..p.inner_iterations {
                 // w-step
-                crate::space_variant::shrink_gradients(&x, h, w, &shrink, &mut wx, &mut wy);
+                crate::sparse::shrink_gradients(&x, h, w, &shrink, &mut wx, &mut wy);
                 // x-step: FFT of Dx^T wx + Dy^T wy, combine, inverse.
                 let (hty_s, ly, lx) = (hty.as_slice(), &self.ly, &self.lx);
                 self.fft.filter(

@@ -1,5 +1,9 @@
 //! The sparse-gradient (hyper-Laplacian / TV) prior: parameters and the
-//! per-pixel shrinkage of the half-quadratic w-step.
+//! per-pixel shrinkage of the half-quadratic w-step, and the circular
+//! difference operators both solvers share.
+
+use ipsf_core::fft::Real;
+use rayon::prelude::*;
 
 /// Parameters of [`crate::Deconvolver::sparse_prior`].
 #[derive(Clone, Debug, PartialEq)]
@@ -187,4 +191,58 @@ mod tests {
         assert_eq!(b.len(), 6);
         assert!((b[5] - 181.02).abs() < 0.01, "{:?}", b);
     }
+}
+
+/// The w-step of the half-quadratic splitting: shrunk circular forward
+/// differences `wx = S(x[i, j+1] - x[i, j])`, `wy = S(x[i+1, j] - x[i, j])`.
+pub(crate) fn shrink_gradients<T: Real>(
+    x: &[T],
+    h: usize,
+    w: usize,
+    shrink: &Shrink,
+    wx: &mut [T],
+    wy: &mut [T],
+) {
+    wx.par_chunks_mut(w)
+        .zip(wy.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(i, (rx, ry))| {
+            let row = &x[i * w..(i + 1) * w];
+            let below = &x[((i + 1) % h) * w..((i + 1) % h + 1) * w];
+            for j in 0..w {
+                let right = row[if j + 1 == w { 0 } else { j + 1 }];
+                rx[j] = T::of64(shrink.apply((right - row[j]).to_f64()));
+                ry[j] = T::of64(shrink.apply((below[j] - row[j]).to_f64()));
+            }
+        });
+}
+
+/// `out = Dx^T gx + Dy^T gy` for circular forward differences `D`.
+pub(crate) fn divergence_t<T: Real>(gx: &[T], gy: &[T], h: usize, w: usize, out: &mut [T]) {
+    out.par_chunks_mut(w).enumerate().for_each(|(i, row)| {
+        let rx = &gx[i * w..(i + 1) * w];
+        let up = (i + h - 1) % h;
+        let ry = &gy[i * w..(i + 1) * w];
+        let ryu = &gy[up * w..(up + 1) * w];
+        for j in 0..w {
+            let left = rx[if j == 0 { w - 1 } else { j - 1 }];
+            row[j] = left - rx[j] + ryu[j] - ry[j];
+        }
+    });
+}
+
+/// `out = D^T D x` (the 5-point Laplacian with the sign that makes it
+/// positive semi-definite, circular), whose symbol is `4 sin^2(pi u / H) +
+/// 4 sin^2(pi v / W)`.
+pub(crate) fn laplacian<T: Real>(x: &[T], h: usize, w: usize, out: &mut [T]) {
+    out.par_chunks_mut(w).enumerate().for_each(|(i, row)| {
+        let c = &x[i * w..(i + 1) * w];
+        let up = &x[((i + h - 1) % h) * w..((i + h - 1) % h + 1) * w];
+        let dn = &x[((i + 1) % h) * w..((i + 1) % h + 1) * w];
+        for j in 0..w {
+            let l = c[if j == 0 { w - 1 } else { j - 1 }];
+            let rr = c[if j + 1 == w { 0 } else { j + 1 }];
+            row[j] = T::of64(4.0) * c[j] - l - rr - up[j] - dn[j];
+        }
+    });
 }

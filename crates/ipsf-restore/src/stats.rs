@@ -1,6 +1,8 @@
 //! Plane statistics summed in `f64` (independent of the number of threads).
 
 use ipsf_core::Plane;
+use ipsf_core::fft::Real;
+use rayon::prelude::*;
 
 /// Mean of a plane, summed in `f64` row by row (independent of threads).
 pub fn mean(plane: &Plane) -> f64 {
@@ -44,4 +46,19 @@ pub fn gradient_energy(plane: &Plane) -> f64 {
     let nx = (h * w.saturating_sub(1)).max(1) as f64;
     let ny = (h.saturating_sub(1) * w).max(1) as f64;
     sx / nx + sy / ny
+}
+
+/// `sum a_i b_i` in `f64`, in fixed row chunks (independent of threads).
+pub(crate) fn dot<T: Real>(a: &[T], b: &[T]) -> f64 {
+    a.par_chunks(4096)
+        .zip(b.par_chunks(4096))
+        .map(|(x, y)| {
+            x.iter()
+                .zip(y)
+                .map(|(&u, &v)| u.to_f64() * v.to_f64())
+                .sum::<f64>()
+        })
+        .collect::<Vec<f64>>()
+        .iter()
+        .sum()
 }
