@@ -146,53 +146,6 @@ impl Shrink {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Brute-force minimiser on a fine grid.
-    fn brute(p: f64, t: f64, v: f64) -> f64 {
-        let f = |w: f64| w.abs().powf(p) + (w - v).powi(2) / (2.0 * t);
-        let mut best = (f(0.0), 0.0);
-        let n = 200_000;
-        for k in 0..=n {
-            let w = v * k as f64 / n as f64 * 1.2;
-            let fw = f(w);
-            if fw < best.0 {
-                best = (fw, w);
-            }
-        }
-        best.1
-    }
-
-    #[test]
-    fn shrinkage_matches_brute_force_minimiser() {
-        for &p in &[0.5, 2.0 / 3.0, 0.8, 1.0] {
-            for &t in &[0.01, 0.1, 1.0] {
-                let s = Shrink::new(p, t);
-                for k in 0..40 {
-                    let v = -2.0 + 0.1 * k as f64 + 0.013;
-                    let (got, want) = (s.apply(v), brute(p, t, v));
-                    // objective values must agree (the argmin jumps at the threshold)
-                    let f = |w: f64| w.abs().powf(p) + (w - v).powi(2) / (2.0 * t);
-                    assert!(
-                        f(got) <= f(want) + 1e-6,
-                        "p={p} t={t} v={v}: {got} vs {want}"
-                    );
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn beta_schedule_follows_krishnan_fergus() {
-        let p = SparseParams::for_noise(2.0 / 3.0, 0.01);
-        let b = p.betas();
-        assert_eq!(b.len(), 6);
-        assert!((b[5] - 181.02).abs() < 0.01, "{:?}", b);
-    }
-}
-
 /// The w-step of the half-quadratic splitting: shrunk circular forward
 /// differences `wx = S(x[i, j+1] - x[i, j])`, `wy = S(x[i+1, j] - x[i, j])`.
 pub(crate) fn shrink_gradients<T: Real>(
@@ -245,4 +198,51 @@ pub(crate) fn laplacian<T: Real>(x: &[T], h: usize, w: usize, out: &mut [T]) {
             row[j] = T::of64(4.0) * c[j] - l - rr - up[j] - dn[j];
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Brute-force minimiser on a fine grid.
+    fn brute(p: f64, t: f64, v: f64) -> f64 {
+        let f = |w: f64| w.abs().powf(p) + (w - v).powi(2) / (2.0 * t);
+        let mut best = (f(0.0), 0.0);
+        let n = 200_000;
+        for k in 0..=n {
+            let w = v * k as f64 / n as f64 * 1.2;
+            let fw = f(w);
+            if fw < best.0 {
+                best = (fw, w);
+            }
+        }
+        best.1
+    }
+
+    #[test]
+    fn shrinkage_matches_brute_force_minimiser() {
+        for &p in &[0.5, 2.0 / 3.0, 0.8, 1.0] {
+            for &t in &[0.01, 0.1, 1.0] {
+                let s = Shrink::new(p, t);
+                for k in 0..40 {
+                    let v = -2.0 + 0.1 * k as f64 + 0.013;
+                    let (got, want) = (s.apply(v), brute(p, t, v));
+                    // objective values must agree (the argmin jumps at the threshold)
+                    let f = |w: f64| w.abs().powf(p) + (w - v).powi(2) / (2.0 * t);
+                    assert!(
+                        f(got) <= f(want) + 1e-6,
+                        "p={p} t={t} v={v}: {got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn beta_schedule_follows_krishnan_fergus() {
+        let p = SparseParams::for_noise(2.0 / 3.0, 0.01);
+        let b = p.betas();
+        assert_eq!(b.len(), 6);
+        assert!((b[5] - 181.02).abs() < 0.01, "{:?}", b);
+    }
 }
