@@ -13,14 +13,26 @@ the same conventions (see the project's DESIGN.md):
 - angles are degrees counter-clockwise on screen (90 points up); radii and
   speeds are sensor pixels.
 
-Errors raise ``ValueError`` (bad values) or ``OSError`` (files) with the
-command line's one-line message. Long calls release the GIL;
-:func:`set_num_threads` sets how many threads ipsf itself uses.
+Photographs go through the same pipeline as ``ipsf deblur``: :func:`deblur`
+takes an array of *stored* values (decoded to linear light with
+``transfer``) or a file path, and a kernel array, a blur radius or a camera
+file; :func:`read_image` and :func:`write_image` read and write files as the
+command line does; :func:`target` and :func:`calibrate` are ``ipsf target``
+and ``ipsf calibrate``; :func:`fit_noise` is the pipeline's Poisson-Gaussian
+noise fit.
+
+Errors raise ``ValueError`` (bad values), ``TypeError`` (an argument of the
+wrong type) or ``OSError`` (files: ``FileNotFoundError``, ``IsADirectoryError``
+for a folder given as a file) with the command line's one-line message;
+arrays are checked from their shape, against the pixel limit, before they
+are copied. Long calls release the GIL; :func:`set_num_threads` sets how many
+threads ipsf itself uses.
 """
 
 from __future__ import annotations
 
 import json
+import numbers
 import os
 import warnings
 from typing import Any, Optional, Union
@@ -37,6 +49,11 @@ __all__ = [
     "design",
     "simulate",
     "deblur",
+    "read_image",
+    "write_image",
+    "target",
+    "calibrate",
+    "fit_noise",
     "set_num_threads",
     "get_num_threads",
 ]
@@ -44,30 +61,150 @@ __all__ = [
 PathLike = Union[str, "os.PathLike[str]"]
 
 
-def _float_image(a: Any, name: str) -> np.ndarray:
-    """``a`` as a C-ordered float32 array; ValueError for other dtypes."""
-    arr = np.asarray(a)
-    if arr.dtype not in (np.float32, np.float64):
+_LIMITS: Optional[tuple] = None
+
+
+def _limits() -> tuple:
+    """``(max_pixels, max_kernel_side)``, the limits the native calls apply."""
+    global _LIMITS
+    if _LIMITS is None:
+        _LIMITS = tuple(_native.limits())
+    return _LIMITS
+
+
+def _is_path(a: Any) -> bool:
+    return isinstance(a, (str, os.PathLike))
+
+
+def _array(a: Any, name: str) -> np.ndarray:
+    """``a`` as an ndarray without copying it (a list or an object with
+    ``__array__`` is converted); TypeError for what is not an array of
+    numbers, ValueError for a dtype other than float32/float64."""
+    if isinstance(a, np.ndarray):
+        arr = a
+    elif isinstance(a, (list, tuple)) or hasattr(a, "__array__") or hasattr(a, "__array_interface__"):
+        arr = np.asarray(a)
+    else:
+        raise TypeError(f"{name}: expected a NumPy array, got {type(a).__name__}")
+    if arr.dtype.kind not in "fiucb":
+        raise TypeError(f"{name}: expected an array of numbers, got dtype {arr.dtype}")
+    if not (arr.dtype.kind == "f" and arr.dtype.itemsize in (4, 8)):
         raise ValueError(f"{name}: must be a float32 or float64 array, got {arr.dtype}")
+    return arr
+
+
+def _check_image_shape(arr: np.ndarray, name: str) -> None:
+    """The image rules on the shape alone: (H, W) or (H, W, C), not empty,
+    at most the pixel limit (checked before anything is copied)."""
     if arr.ndim not in (2, 3):
         raise ValueError(
             f"{name}: must be a 2-D (H, W) or 3-D (H, W, C) array, got {arr.ndim} dimensions"
         )
-    return np.ascontiguousarray(arr, dtype=np.float32)
+    if 0 in arr.shape:
+        raise ValueError(f"{name}: is empty (shape {arr.shape})")
+    h, w = arr.shape[0], arr.shape[1]
+    limit = _limits()[0]
+    if h * w > limit:
+        raise ValueError(f"{name}: {w} x {h} = {h * w} pixels exceeds the limit of {limit}")
+
+
+def _image_array(a: Any, name: str) -> np.ndarray:
+    """An image array checked and passed on as float32 or float64 in native
+    byte order, without a copy when it already is (the native side converts
+    while it copies)."""
+    arr = _array(a, name)
+    _check_image_shape(arr, name)
+    if not arr.dtype.isnative:
+        arr = arr.astype(np.float32 if arr.dtype.itemsize == 4 else np.float64)
+    return arr
+
+
+def _image_or_path(a: Any, name: str) -> Any:
+    """A path (as ``str``) or a checked image array."""
+    if _is_path(a):
+        return os.fspath(a)
+    return _image_array(a, name)
+
+
+def _float_image(a: Any, name: str) -> np.ndarray:
+    """``a`` as a C-ordered float32 array, its shape checked first."""
+    return np.ascontiguousarray(_image_array(a, name), dtype=np.float32)
 
 
 def _float_kernel(k: Any) -> np.ndarray:
-    arr = np.asarray(k)
-    if arr.dtype not in (np.float32, np.float64):
-        raise ValueError(f"kernel: must be a float32 or float64 array, got {arr.dtype}")
+    arr = _array(k, "kernel")
     if arr.ndim != 2:
         raise ValueError(f"kernel: must be a 2-D array, got {arr.ndim} dimensions")
+    side = _limits()[1]
+    if max(arr.shape) > side:
+        raise ValueError(
+            f"kernel: {arr.shape[0]} x {arr.shape[1]} exceeds the kernel side limit {side}"
+        )
     return np.ascontiguousarray(arr, dtype=np.float64)
 
 
-def _like(result: np.ndarray, template: np.ndarray) -> np.ndarray:
-    """``result`` in the dtype of the caller's array."""
-    return result.astype(template.dtype, copy=False)
+def _real(name: str, v: Any) -> Optional[float]:
+    if v is None:
+        return None
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+        raise TypeError(f"{name}: expected a number, got {type(v).__name__}")
+    return float(v)
+
+
+def _integer(name: str, v: Any) -> Optional[int]:
+    if v is None:
+        return None
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
+        raise TypeError(f"{name}: expected an integer, got {type(v).__name__}")
+    v = int(v)
+    if not -(2**63) <= v < 2**63:
+        raise ValueError(f"{name}: {v} is out of range")
+    return v
+
+
+def _text(name: str, v: Any) -> Optional[str]:
+    if v is None:
+        return None
+    if not isinstance(v, str):
+        raise TypeError(f"{name}: expected a string, got {type(v).__name__}")
+    return v
+
+
+def _path(name: str, v: Any) -> Optional[str]:
+    if v is None:
+        return None
+    if not _is_path(v):
+        raise TypeError(f"{name}: expected a path (str or os.PathLike), got {type(v).__name__}")
+    return os.fspath(v)
+
+
+def _saturation(v: Any) -> Optional[str]:
+    """``saturation`` as ``--saturation`` spells it: a level or ``"none"``."""
+    if v is None or isinstance(v, str):
+        return v
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+        raise TypeError(f"saturation: expected a level in (0, 1] or 'none', got {type(v).__name__}")
+    return repr(float(v))
+
+
+def _crop(v: Any) -> Optional[str]:
+    """``camera_crop`` as ``--camera-crop`` spells it: ``"X,Y,W,H"``."""
+    if v is None or isinstance(v, str):
+        return v
+    if not isinstance(v, (tuple, list)):
+        raise TypeError(
+            f"camera_crop: expected (x, y, w, h) or 'X,Y,W,H', got {type(v).__name__}"
+        )
+    if len(v) != 4:
+        raise ValueError(f"camera_crop: expected four values (x, y, w, h), got {len(v)}")
+    return ",".join(str(_integer("camera_crop", x)) for x in v)
+
+
+def _warn_lines(lines, stacklevel: int = 3) -> None:
+    """Report lines that are warnings, as Python warnings."""
+    for line in lines:
+        if line.startswith("warning:"):
+            warnings.warn(line[len("warning:"):].strip(), stacklevel=stacklevel)
 
 
 def set_num_threads(n: int) -> None:
@@ -215,31 +352,161 @@ def _size_pair(size) -> Optional[tuple]:
 
 def deblur(
     image: Any,
-    kernel: Any,
+    kernel: Any = None,
+    *,
+    radius: Optional[float] = None,
+    mu: Optional[float] = None,
+    angle: Optional[float] = None,
+    focus_offset: Optional[float] = None,
+    camera: Optional[PathLike] = None,
+    depth_mm: Optional[float] = None,
+    camera_crop: Union[None, str, tuple] = None,
+    transfer: str = "linear",
+    out_transfer: Optional[str] = None,
+    saturation: Union[None, float, str] = None,
     method: Optional[str] = None,
     nsr: Optional[float] = None,
     noise_sigma: Optional[float] = None,
     iterations: Optional[int] = None,
     boundary: Optional[str] = None,
-) -> np.ndarray:
-    """Deblurs ``image`` with ``kernel`` (``ipsf deblur``); the same numbers.
+    return_report: bool = False,
+):
+    """Deblurs a photograph (``ipsf deblur``): the same pipeline, the same numbers.
+
+    ``image`` is an ``(H, W)`` or ``(H, W, C)`` float32/float64 array of
+    *stored* values on the file's [0, 1] scale, or the path of an image file
+    (PNG, TIFF, JPEG, DNG, ``.npy``), read exactly as the command line reads
+    it. Stored values at or above ``saturation`` (default 1; ``"none"``
+    turns it off) are saturated: the default method leaves them out of the
+    data. The values are decoded to linear light with ``transfer``
+    (``"linear"``, ``"srgb"``, ``"gamma:G"``), deblurred, clipped to [0, 1]
+    and encoded with ``out_transfer`` (default: ``transfer``).
+
+    The kernel comes from exactly one of:
+
+    - ``kernel``: an odd N x N array (or the path of a ``.npy`` kernel, as
+      ``--kernel``); one that does not sum to 1 is normalised, with a
+      warning;
+    - ``radius``: the closed-form IPSF of blur radius R = s_b T / 2 px,
+      with ``mu``, ``angle`` (degrees) and ``focus_offset`` as in
+      :func:`kernel`;
+    - ``camera``: a camera TOML file, at ``depth_mm`` (default: its focus
+      distance), for an image that is the whole sensor or ``camera_crop``
+      of it (``(x, y, w, h)`` or ``"X,Y,W,H"``, sensor px): one kernel for
+      a telecentric lens, a kernel field over the frame for a perspective
+      lens.
 
     ``method`` is ``"wiener"``, ``"hyper-laplacian"`` (default: sparse
     gradient prior with its weight set from the noise sigma), ``"tv"`` or
     ``"richardson-lucy"``; ``nsr`` alone selects Wiener with that constant
     noise-to-signal ratio; ``noise_sigma`` is the noise standard deviation on
-    the linear [0, 1] scale (estimated from the image when neither is
-    given); ``iterations`` is Richardson-Lucy's count (default 30);
-    ``boundary`` is ``"reflect"`` (default) or ``"circular"``. A kernel that
-    does not sum to 1 is normalised with a warning. The result has the
-    input's shape and dtype, clipped to [0, 1].
+    the linear [0, 1] scale (fitted per channel, Poisson-Gaussian, when
+    neither is given); ``iterations`` is Richardson-Lucy's count (default
+    30); ``boundary`` is ``"reflect"`` (default) or ``"circular"``.
+
+    Returns an array of the input's shape (float64 for a float64 array,
+    else float32); with ``return_report=True``, ``(array, report)`` where
+    ``report`` is the dict ``ipsf deblur --json`` prints (method, kernel,
+    noise per channel, saturated pixels, clipping). The report's warnings
+    are raised as Python warnings.
     """
-    img = _float_image(image, "image")
-    k = _float_kernel(kernel)
-    out, clipped, sigma, estimated, normalised = _native.deblur(
-        img, k, method, None if nsr is None else float(nsr),
-        None if noise_sigma is None else float(noise_sigma),
-        None if iterations is None else int(iterations), boundary)
-    if normalised is not None:
-        warnings.warn(f"kernel sums to {normalised}; normalised to 1", stacklevel=2)
-    return _like(out, np.asarray(image))
+    img = _image_or_path(image, "image")
+    k_arr = k_path = None
+    if kernel is not None:
+        if _is_path(kernel):
+            k_path = os.fspath(kernel)
+        else:
+            k_arr = _float_kernel(kernel)
+    if not isinstance(return_report, (bool, np.bool_)):
+        raise TypeError(f"return_report: expected a bool, got {type(return_report).__name__}")
+    out, report, lines = _native.deblur(
+        img, k_arr, k_path,
+        _real("radius", radius), _real("mu", mu), _real("angle", angle),
+        _real("focus_offset", focus_offset), _path("camera", camera),
+        _real("depth_mm", depth_mm), _crop(camera_crop),
+        _text("transfer", transfer), _text("out_transfer", out_transfer),
+        _saturation(saturation), _text("method", method), _real("nsr", nsr),
+        _real("noise_sigma", noise_sigma), _integer("iterations", iterations),
+        _text("boundary", boundary))
+    _warn_lines(lines)
+    if isinstance(img, np.ndarray) and img.dtype.itemsize == 8:
+        out = out.astype(np.float64)
+    if return_report:
+        return out, json.loads(report)
+    return out
+
+
+def read_image(path: PathLike, transfer: str = "linear") -> np.ndarray:
+    """Reads an image file as ``ipsf deblur`` reads its input: PNG (8/16-bit),
+    TIFF (8/16-bit, float), JPEG, DNG (linear camera RGB, demosaiced) or
+    ``.npy``; stored values on the [0, 1] scale decoded to linear light with
+    ``transfer`` (``"linear"``: the stored values). Returns float32, ``(H, W)``
+    or ``(H, W, 3)``."""
+    return _native.read_image_file(_path("path", path), _text("transfer", transfer))
+
+
+def write_image(path: PathLike, array: Any, transfer: str = "linear") -> None:
+    """Writes linear values as the command line writes its outputs: encoded
+    with ``transfer``, then ``.png`` 16-bit, ``.tif``/``.tiff`` 16-bit
+    (clipped to [0, 1] and rounded; a warning says how many values were
+    clipped) or ``.npy`` float32, atomically (a temporary file, then a
+    rename)."""
+    p = _path("path", path)
+    arr = _image_array(array, "array")
+    note = _native.write_image_file(p, arr, _text("transfer", transfer))
+    if note is not None:
+        warnings.warn(note, stacklevel=2)
+
+
+def target(size: Union[int, tuple, str] = (1024, 768), seed: int = 1) -> np.ndarray:
+    """The calibration target ``ipsf target --size WxH --seed N`` writes, as
+    a float32 array of its cells (0 black, 1 white; ``(H, W)``). ``size`` is
+    ``(width, height)`` in cells, N or ``"WxH"`` (72 to 16384 a side)."""
+    w, h = _size_pair(size)
+    seed = _integer("seed", seed)
+    if seed < 0:
+        raise ValueError(f"seed: must be >= 0, got {seed}")
+    return _native.target(w, h, seed)
+
+
+def calibrate(shot: Any, target: Any, size: Optional[int] = None,
+              transfer: str = "linear") -> tuple:
+    """Measures the camera's kernel from a shot of a target (``ipsf calibrate``).
+
+    ``shot`` is an array of stored values (colour is averaged to one plane)
+    or an image path; ``target`` the target's cells (:func:`target`) or the
+    path of the PNG ``ipsf target`` wrote. ``size`` is the odd kernel side
+    (default 41); ``transfer`` decodes the shot to linear values. Returns
+    ``(kernel, report)``: the float64 kernel (non-negative, sums to 1) and
+    the dict ``ipsf calibrate --json`` prints (best-fitting model IPSF, L1
+    distance from it, mass outside it, fit residual, coverage, ...). A shot
+    without the target, a target of another seed, or the two swapped raise
+    ValueError.
+    """
+    s = _image_or_path(shot, "shot")
+    t = _image_or_path(target, "target")
+    kern, report, warning = _native.calibrate(s, t, _integer("size", size),
+                                              _text("transfer", transfer))
+    if warning is not None:
+        warnings.warn(warning, stacklevel=2)
+    return kern, json.loads(report)
+
+
+def fit_noise(image: Any) -> dict:
+    """Fits the Poisson-Gaussian noise model var(y) = a y + b (Foi et al. 2008)
+    to each channel of an image of linear values (an array or a path),
+    exactly as :func:`deblur` fits it when the noise is not given (values at
+    or above 1 are saturated and left out).
+
+    Returns a dict of lists, one entry per channel: ``a`` (1 / full well),
+    ``b`` (read noise squared), ``full_well_e`` (electrons; ``inf`` without
+    shot noise), ``read_noise`` (sqrt b), ``rms_sigma`` (the model's RMS
+    sigma over the channel, what sets the deblurring's regularisation),
+    ``sigma_range`` (the sigma at the darkest and brightest 1 % of the
+    channel) and ``sigma`` (the sigma the pipeline uses: ``rms_sigma``, or
+    for an image too small or too textured to fit, where the model's fields
+    are None, a Gaussian estimate).
+    """
+    fits = _native.fit_noise(_image_or_path(image, "image"))
+    keys = ("a", "b", "full_well_e", "read_noise", "rms_sigma", "sigma", "sigma_range")
+    return {k: [f[i] for f in fits] for i, k in enumerate(keys)}

@@ -1,7 +1,7 @@
 """Type stubs of the ipsf package (see the module docstring for conventions)."""
 
 import os
-from typing import Any, Optional, Tuple, Union
+from typing import Any, Literal, Optional, Tuple, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -38,12 +38,59 @@ def simulate(
     noise_sigma: Optional[float] = None,
     size: Union[None, int, Tuple[int, int], str] = None,
 ) -> dict[str, Any]: ...
+@overload
 def deblur(
-    image: ArrayLike,
-    kernel: ArrayLike,
+    image: Union[ArrayLike, PathLike],
+    kernel: Union[None, ArrayLike, PathLike] = None,
+    *,
+    radius: Optional[float] = None,
+    mu: Optional[float] = None,
+    angle: Optional[float] = None,
+    focus_offset: Optional[float] = None,
+    camera: Optional[PathLike] = None,
+    depth_mm: Optional[float] = None,
+    camera_crop: Union[None, str, Tuple[int, int, int, int]] = None,
+    transfer: str = "linear",
+    out_transfer: Optional[str] = None,
+    saturation: Union[None, float, str] = None,
     method: Optional[str] = None,
     nsr: Optional[float] = None,
     noise_sigma: Optional[float] = None,
     iterations: Optional[int] = None,
     boundary: Optional[str] = None,
+    return_report: Literal[False] = False,
 ) -> np.ndarray: ...
+@overload
+def deblur(
+    image: Union[ArrayLike, PathLike],
+    kernel: Union[None, ArrayLike, PathLike] = None,
+    *,
+    radius: Optional[float] = None,
+    mu: Optional[float] = None,
+    angle: Optional[float] = None,
+    focus_offset: Optional[float] = None,
+    camera: Optional[PathLike] = None,
+    depth_mm: Optional[float] = None,
+    camera_crop: Union[None, str, Tuple[int, int, int, int]] = None,
+    transfer: str = "linear",
+    out_transfer: Optional[str] = None,
+    saturation: Union[None, float, str] = None,
+    method: Optional[str] = None,
+    nsr: Optional[float] = None,
+    noise_sigma: Optional[float] = None,
+    iterations: Optional[int] = None,
+    boundary: Optional[str] = None,
+    return_report: Literal[True],
+) -> Tuple[np.ndarray, dict[str, Any]]: ...
+def read_image(path: PathLike, transfer: str = "linear") -> npt.NDArray[np.float32]: ...
+def write_image(path: PathLike, array: ArrayLike, transfer: str = "linear") -> None: ...
+def target(
+    size: Union[int, Tuple[int, int], str] = (1024, 768), seed: int = 1
+) -> npt.NDArray[np.float32]: ...
+def calibrate(
+    shot: Union[ArrayLike, PathLike],
+    target: Union[ArrayLike, PathLike],
+    size: Optional[int] = None,
+    transfer: str = "linear",
+) -> Tuple[npt.NDArray[np.float64], dict[str, Any]]: ...
+def fit_noise(image: Union[ArrayLike, PathLike]) -> dict[str, list[Any]]: ...

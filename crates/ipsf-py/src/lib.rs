@@ -11,28 +11,59 @@
 //! - Every call that computes runs with the GIL released, on ipsf's own
 //!   rayon pool ([`set_num_threads`]), so Python threads and Dask's threaded
 //!   scheduler run calls side by side.
+//! - Photographs (`deblur`, `read_image`, `write_image`, `calibrate`,
+//!   `fit_noise`, `target`) are in [`photo`]: they call `ipsf-pipeline` and
+//!   `ipsf-calib` as the command line does.
+
+mod photo;
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, RwLock};
 
 use ipsf_core::{Error, Image, Limits, Plane};
 use ndarray::{Array3, ArrayViewD, Axis, Ix2};
-use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyReadonlyArray2, PyReadonlyArrayDyn};
-use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
+use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyReadonlyArrayDyn};
+use pyo3::exceptions::{
+    PyFileNotFoundError, PyIsADirectoryError, PyNotADirectoryError, PyOSError, PyPermissionError,
+    PyRuntimeError, PyTypeError, PyValueError,
+};
 use pyo3::prelude::*;
 
 /// The rayon pool every call runs on; `None` means rayon's global pool
 /// (one thread per core).
 static POOL: RwLock<Option<Arc<rayon::ThreadPool>>> = RwLock::new(None);
 
-/// The library's error as the Python exception the package documents.
+/// The library's error as the Python exception the package documents
+/// (an [`Error::Io`] as the `OSError` subclass of its kind: a missing file
+/// is `FileNotFoundError`, a folder given as a file `IsADirectoryError`).
 fn to_py(e: Error) -> PyErr {
     let msg = e.to_string().replace('\n', " ");
     match e {
-        Error::Io { .. } | Error::Format { .. } => PyOSError::new_err(msg),
+        Error::Io { source, .. } => match source.kind() {
+            std::io::ErrorKind::NotFound => PyFileNotFoundError::new_err(msg),
+            std::io::ErrorKind::IsADirectory => PyIsADirectoryError::new_err(msg),
+            std::io::ErrorKind::NotADirectory => PyNotADirectoryError::new_err(msg),
+            std::io::ErrorKind::PermissionDenied => PyPermissionError::new_err(msg),
+            _ => PyOSError::new_err(msg),
+        },
+        Error::Format { .. } => PyOSError::new_err(msg),
         Error::Invalid { .. } | Error::TooLarge { .. } => PyValueError::new_err(msg),
     }
+}
+
+/// Refuses a folder where a file is expected, as an [`Error::Io`]
+/// (`IsADirectoryError`), before a reader or writer sees it: a folder
+/// name without an extension would otherwise be refused as an unknown
+/// file type.
+fn not_a_folder(path: &Path) -> ipsf_core::Result<()> {
+    if path.is_dir() {
+        return Err(Error::io(
+            path,
+            std::io::Error::new(std::io::ErrorKind::IsADirectory, "is a folder; give a file"),
+        ));
+    }
+    Ok(())
 }
 
 /// Runs `f` without the GIL on ipsf's pool, turning a panic into
@@ -86,44 +117,116 @@ fn get_num_threads() -> usize {
     }
 }
 
-/// An `(H, W)` or `(H, W, C)` float32 array as an [`Image`] (one plane per
-/// channel), with the name used in error messages.
-fn image_of(a: ArrayViewD<'_, f32>, name: &str) -> ipsf_core::Result<Image> {
-    // The file readers refuse non-finite images; so does this boundary.
-    if let Some(i) = a.iter().position(|v| !v.is_finite()) {
-        return Err(Error::invalid(
+/// Checks the shape of an image array against the library's rules and
+/// [`Limits::max_pixels`] (nothing is copied yet): 2-D `(H, W)` or 3-D
+/// `(H, W, C)`, not empty. Returns `(H, W, C)`.
+fn image_shape(shape: &[usize], name: &str) -> ipsf_core::Result<(usize, usize, usize)> {
+    let (h, w, c) = match *shape {
+        [h, w] => (h, w, 1),
+        [h, w, c] => (h, w, c),
+        _ => {
+            return Err(Error::invalid(
+                name,
+                format!(
+                    "must be a 2-D (H, W) or 3-D (H, W, C) array, got {} dimensions",
+                    shape.len()
+                ),
+            ));
+        }
+    };
+    if h == 0 || w == 0 || c == 0 {
+        return Err(Error::invalid(name, format!("is empty (shape {shape:?})")));
+    }
+    let limit = Limits::default().max_pixels;
+    if (h as u64).saturating_mul(w as u64) > limit {
+        return Err(Error::too_large(
             name,
             format!(
-                "must be finite, element {i} (row-major) is {}",
-                a.iter().nth(i).expect("found")
+                "{w} x {h} = {} pixels exceeds the limit of {limit}",
+                h as u128 * w as u128
             ),
         ));
     }
-    match a.ndim() {
-        2 => Ok(Image::gray(
-            a.into_dimensionality::<Ix2>()
-                .expect("ndim checked")
-                .to_owned(),
-        )),
-        3 => {
-            let c = a.shape()[2];
-            if c == 0 {
-                return Err(Error::invalid(name, "has zero channels"));
-            }
-            let planes: Vec<Plane> = (0..c)
-                .map(|k| {
-                    a.index_axis(Axis(2), k)
-                        .into_dimensionality::<Ix2>()
-                        .expect("ndim checked")
-                        .to_owned()
-                })
-                .collect();
-            Ok(Image::from_planes(planes))
-        }
-        n => Err(Error::invalid(
+    Ok((h, w, c))
+}
+
+/// An `(H, W)` or `(H, W, C)` array as an [`Image`] (one plane per
+/// channel, each value converted by `f32_of`), with the name used in error
+/// messages. The shape and the pixel limit are checked before anything is
+/// copied; so is finiteness (after conversion: a float64 beyond the float32
+/// range is refused too).
+fn image_of<T: Copy + std::fmt::Display>(
+    a: ArrayViewD<'_, T>,
+    name: &str,
+    f32_of: impl Fn(T) -> f32 + Copy,
+) -> ipsf_core::Result<Image> {
+    let (_, _, c) = image_shape(a.shape(), name)?;
+    // The file readers refuse non-finite images; so does this boundary.
+    if let Some((i, v)) = a.iter().enumerate().find(|(_, v)| !f32_of(**v).is_finite()) {
+        return Err(Error::invalid(
             name,
-            format!("must be a 2-D (H, W) or 3-D (H, W, C) array, got {n} dimensions"),
-        )),
+            format!("must be finite (as float32), element {i} (row-major) is {v}"),
+        ));
+    }
+    let plane = |p: ArrayViewD<'_, T>| -> Plane {
+        p.into_dimensionality::<Ix2>()
+            .expect("ndim checked")
+            .mapv(f32_of)
+    };
+    if a.ndim() == 2 {
+        return Ok(Image::gray(plane(a)));
+    }
+    let planes: Vec<Plane> = (0..c).map(|k| plane(a.index_axis(Axis(2), k))).collect();
+    Ok(Image::from_planes(planes))
+}
+
+/// A float32 or float64 NumPy array from Python, borrowed (not copied).
+enum ArrayArg<'py> {
+    F32(PyReadonlyArrayDyn<'py, f32>),
+    F64(PyReadonlyArrayDyn<'py, f64>),
+}
+
+impl<'py> ArrayArg<'py> {
+    /// `obj` as a float32 or float64 array, or `None`.
+    fn extract(obj: &Bound<'py, PyAny>) -> Option<Self> {
+        if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'py, f32>>() {
+            return Some(ArrayArg::F32(a));
+        }
+        obj.extract::<PyReadonlyArrayDyn<'py, f64>>()
+            .ok()
+            .map(ArrayArg::F64)
+    }
+
+    /// The array as an [`Image`] ([`image_of`]; float64 rounded to float32
+    /// as the `.npy` reader does).
+    fn image(&self, name: &str) -> ipsf_core::Result<Image> {
+        match self {
+            ArrayArg::F32(a) => image_of(a.as_array(), name, |v| v),
+            ArrayArg::F64(a) => image_of(a.as_array(), name, |v| v as f32),
+        }
+    }
+}
+
+/// An image argument: an array of values, or the path of an image file.
+enum ImageArg<'py> {
+    Array(ArrayArg<'py>),
+    Path(PathBuf),
+}
+
+impl<'py> ImageArg<'py> {
+    /// `obj` as a float32/float64 array or a path (`str` or
+    /// `os.PathLike`); `TypeError` naming `name` otherwise.
+    fn extract(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Self> {
+        if let Some(a) = ArrayArg::extract(obj) {
+            return Ok(ImageArg::Array(a));
+        }
+        if let Ok(p) = obj.extract::<PathBuf>() {
+            return Ok(ImageArg::Path(p));
+        }
+        Err(PyTypeError::new_err(format!(
+            "{name}: expected a float32 or float64 NumPy array or a path, got {}",
+            obj.get_type().name()?
+        )))
     }
 }
 
@@ -232,8 +335,8 @@ fn metric(
     test: PyReadonlyArrayDyn<'_, f32>,
     f: fn(&Image, &Image) -> ipsf_core::Result<f64>,
 ) -> PyResult<f64> {
-    let r = image_of(reference.as_array(), "reference").map_err(to_py)?;
-    let t = image_of(test.as_array(), "test").map_err(to_py)?;
+    let r = image_of(reference.as_array(), "reference", |v| v).map_err(to_py)?;
+    let t = image_of(test.as_array(), "test", |v| v).map_err(to_py)?;
     run(py, || f(&r, &t))
 }
 
@@ -319,75 +422,6 @@ fn simulate<'py>(
     ))
 }
 
-/// What [`deblur`] returns: the image, the number of values clipped to
-/// `[0, 1]`, the noise sigma per channel (empty when the method uses none),
-/// whether it was estimated, and the kernel's sum when it had to be
-/// normalised.
-type Deblurred<'py> = (
-    Bound<'py, PyArrayDyn<f32>>,
-    u64,
-    Vec<f64>,
-    bool,
-    Option<f64>,
-);
-
-/// `ipsf deblur IN --kernel K [--method M] [--nsr X | --noise-sigma S]
-/// [--iterations N] [--boundary B]` in memory: the same method resolution
-/// ([`ipsf_restore::Method::from_flags`]), kernel normalisation, deblurring
-/// and clipping to `[0, 1]`.
-#[pyfunction]
-#[pyo3(signature = (image, kernel, method=None, nsr=None, noise_sigma=None, iterations=None, boundary=None))]
-#[allow(clippy::too_many_arguments)]
-fn deblur<'py>(
-    py: Python<'py>,
-    image: PyReadonlyArrayDyn<'py, f32>,
-    kernel: PyReadonlyArray2<'py, f64>,
-    method: Option<&str>,
-    nsr: Option<f64>,
-    noise_sigma: Option<f64>,
-    iterations: Option<i64>,
-    boundary: Option<&str>,
-) -> PyResult<Deblurred<'py>> {
-    let parse_err = |what: &str, e: String| PyValueError::new_err(format!("{what}: {e}"));
-    let kind = method
-        .map(|m| m.parse::<ipsf_restore::MethodKind>())
-        .transpose()
-        .map_err(|e| parse_err("method", e))?;
-    let boundary = boundary
-        .map(|b| b.parse::<ipsf_restore::Boundary>())
-        .transpose()
-        .map_err(|e| parse_err("boundary", e))?
-        .unwrap_or_default();
-    let method =
-        ipsf_restore::Method::from_flags(kind, nsr, noise_sigma, iterations).map_err(to_py)?;
-    let img = image_of(image.as_array(), "image").map_err(to_py)?;
-    let array = kernel.as_array().to_owned();
-    let (out, clipped, report, normalised) = run(py, move || {
-        let (kernel, normalised) = if (array.sum() - 1.0).abs() <= 1e-6 {
-            (ipsf_restore::Kernel::new(array)?, None)
-        } else {
-            let (k, s) = ipsf_restore::Kernel::normalized(array)?;
-            (k, Some(s))
-        };
-        kernel.check_fits(img.dim())?;
-        let opts = ipsf_restore::DeblurOptions {
-            method,
-            boundary,
-            ..Default::default()
-        };
-        let (mut out, report) = ipsf_restore::deblur(&img, &kernel, &opts)?;
-        let clipped = out.clip_to_unit();
-        Ok((out, clipped, report, normalised))
-    })?;
-    Ok((
-        array_of(py, out),
-        clipped,
-        report.noise_sigma,
-        report.estimated,
-        normalised,
-    ))
-}
-
 /// The module `ipsf._native`.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -399,6 +433,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(ssim, m)?)?;
     m.add_function(wrap_pyfunction!(design_json, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
-    m.add_function(wrap_pyfunction!(deblur, m)?)?;
+    photo::register(m)?;
     Ok(())
 }

@@ -1,0 +1,652 @@
+//! Photographs: the deblurring pipeline (`ipsf_pipeline`, the one the
+//! command line's `ipsf deblur` calls), image files, the calibration target
+//! and calibration (`ipsf_calib`, as `ipsf target` and `ipsf calibrate`),
+//! and the Poisson-Gaussian noise fit the pipeline uses.
+//!
+//! Every argument is checked here, before the image array is copied: the
+//! method flags ([`Method::from_flags`]), transfer functions, the
+//! saturation level, and the kernel source with the command line's rules
+//! (exactly one of a kernel, a radius, a camera file; the motion only with
+//! a radius; the depth and crop only with a camera). Parameters are named
+//! as Python spells them (`noise_sigma`, `camera_crop`).
+
+use std::path::PathBuf;
+
+use ipsf_calib::{CalibError, CalibrateOptions, Calibration, Target};
+use ipsf_core::io::{WriteOptions, read_image, read_kernel};
+use ipsf_core::{Error, Image, Limits, Plane, Transfer};
+use ipsf_pipeline::{Crop, DeblurRequest, KernelSource, Photo, Saturation, deblur_photo};
+use ipsf_psf::LinearMotion;
+use ipsf_restore::{Boundary, Kernel, Method, MethodKind};
+use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyReadonlyArray2};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+
+use crate::{ArrayArg, ImageArg, array_of, not_a_folder, run, to_py};
+
+/// Registers this module's functions in `ipsf._native`.
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(limits, m)?)?;
+    m.add_function(wrap_pyfunction!(deblur, m)?)?;
+    m.add_function(wrap_pyfunction!(read_image_file, m)?)?;
+    m.add_function(wrap_pyfunction!(write_image_file, m)?)?;
+    m.add_function(wrap_pyfunction!(target, m)?)?;
+    m.add_function(wrap_pyfunction!(calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_noise, m)?)?;
+    Ok(())
+}
+
+/// The limits every call applies, `(max_pixels, max_kernel_side)`
+/// ([`Limits::default`]), so the Python layer can refuse an array from
+/// its shape before converting it.
+#[pyfunction]
+fn limits() -> (u64, usize) {
+    let l = Limits::default();
+    (l.max_pixels, l.max_kernel_side)
+}
+
+/// The command line's flag names, as Python spells the parameters.
+fn py_names(e: Error) -> Error {
+    match e {
+        Error::Invalid { what, message } => {
+            let what = match what.as_str() {
+                "noise-sigma" | "camera-crop" | "depth-mm" | "focus-offset" | "out-transfer" => {
+                    what.replace('-', "_")
+                }
+                _ => what,
+            };
+            Error::Invalid { what, message }
+        }
+        other => other,
+    }
+}
+
+/// A transfer function parameter (`linear`, `srgb`, `gamma:G`), naming
+/// `name` when it does not parse.
+fn transfer_of(name: &str, s: &str) -> ipsf_core::Result<Transfer> {
+    s.parse::<Transfer>().map_err(|e| match e {
+        Error::Invalid { message, .. } => Error::invalid(name, message),
+        other => other,
+    })
+}
+
+/// Where the kernel comes from, as given (files are read inside [`run`],
+/// without the GIL).
+enum SourceSpec {
+    Array(ndarray::Array2<f64>),
+    File(PathBuf),
+    Ipsf(LinearMotion),
+    Camera {
+        path: PathBuf,
+        depth_mm: Option<f64>,
+        crop: Option<Crop>,
+    },
+}
+
+/// The kernel-source parameters of [`deblur`], checked as `ipsf deblur`
+/// checks its flags.
+struct SourceArgs {
+    kernel: Option<ndarray::Array2<f64>>,
+    kernel_path: Option<PathBuf>,
+    radius: Option<f64>,
+    mu: Option<f64>,
+    angle: Option<f64>,
+    focus_offset: Option<f64>,
+    camera: Option<PathBuf>,
+    depth_mm: Option<f64>,
+    camera_crop: Option<String>,
+}
+
+impl SourceArgs {
+    fn spec(self) -> ipsf_core::Result<SourceSpec> {
+        let given: Vec<&str> = [
+            (
+                "kernel",
+                self.kernel.is_some() || self.kernel_path.is_some(),
+            ),
+            ("radius", self.radius.is_some()),
+            ("camera", self.camera.is_some()),
+        ]
+        .iter()
+        .filter(|(_, s)| *s)
+        .map(|(f, _)| *f)
+        .collect();
+        if given.len() != 1 {
+            return Err(Error::invalid(
+                "kernel",
+                format!(
+                    "give exactly one kernel source: kernel (an array or a .npy path), radius or camera (got {})",
+                    if given.is_empty() {
+                        "none".to_string()
+                    } else {
+                        given.join(" and ")
+                    }
+                ),
+            ));
+        }
+        let ipsf_params = [
+            ("focus_offset", self.focus_offset.is_some()),
+            ("mu", self.mu.is_some()),
+            ("angle", self.angle.is_some()),
+        ];
+        let camera_params = [
+            ("depth_mm", self.depth_mm.is_some()),
+            ("camera_crop", self.camera_crop.is_some()),
+        ];
+        if self.radius.is_none() {
+            if let Some((f, _)) = ipsf_params.iter().find(|(_, s)| *s) {
+                return Err(Error::invalid(*f, "applies with radius only"));
+            }
+        }
+        if self.camera.is_none() {
+            if let Some((f, _)) = camera_params.iter().find(|(_, s)| *s) {
+                return Err(Error::invalid(*f, "applies with camera only"));
+            }
+        }
+        if let Some(k) = self.kernel {
+            return Ok(SourceSpec::Array(k));
+        }
+        if let Some(p) = self.kernel_path {
+            return Ok(SourceSpec::File(p));
+        }
+        if let Some(r) = self.radius {
+            let finite = |name: &str, v: f64| -> ipsf_core::Result<f64> {
+                if !v.is_finite() {
+                    return Err(Error::invalid(
+                        name,
+                        format!("must be a finite number, got {v}"),
+                    ));
+                }
+                Ok(v)
+            };
+            let r = finite("radius", r)?;
+            if r <= 0.0 {
+                return Err(Error::invalid("radius", format!("must be > 0 px, got {r}")));
+            }
+            let mu = finite("mu", self.mu.unwrap_or(0.0))?;
+            if mu < 0.0 {
+                return Err(Error::invalid(
+                    "mu",
+                    format!("must be >= 0 (reverse the motion with angle), got {mu}"),
+                ));
+            }
+            if self.angle.is_some() && self.mu.is_none() {
+                return Err(Error::invalid(
+                    "angle",
+                    "needs mu (the direction of a motion)",
+                ));
+            }
+            let f = finite("focus_offset", self.focus_offset.unwrap_or(0.0))?;
+            if !(-1.0..=1.0).contains(&f) {
+                return Err(Error::invalid(
+                    "focus_offset",
+                    format!("must be in [-1, 1], got {f}"),
+                ));
+            }
+            return Ok(SourceSpec::Ipsf(LinearMotion {
+                radius_px: r,
+                mu,
+                angle_deg: finite("angle", self.angle.unwrap_or(0.0))?,
+                focus_offset: f,
+            }));
+        }
+        let path = self.camera.expect("one source is given");
+        let depth_mm = match self.depth_mm {
+            Some(d) if !(d.is_finite() && d > 0.0) => {
+                return Err(Error::invalid(
+                    "depth_mm",
+                    format!("must be a finite distance > 0 mm, got {d}"),
+                ));
+            }
+            d => d,
+        };
+        let crop = match &self.camera_crop {
+            None => None,
+            Some(s) => Some(
+                s.parse::<Crop>()
+                    .map_err(|e| Error::invalid("camera_crop", e))?,
+            ),
+        };
+        Ok(SourceSpec::Camera {
+            path,
+            depth_mm,
+            crop,
+        })
+    }
+}
+
+/// A kernel array from Python, checked as the pipeline will use it but
+/// with the errors of a bad argument (`ValueError`; the pipeline reports a
+/// kernel that cannot be normalised as bad file data).
+fn check_kernel_array(k: &ndarray::Array2<f64>, frame: (usize, usize)) -> ipsf_core::Result<()> {
+    let kernel = if (k.sum() - 1.0).abs() <= 1e-6 {
+        Kernel::new(k.clone())?
+    } else {
+        Kernel::normalized(k.clone())?.0
+    };
+    kernel.check_fits(frame)
+}
+
+/// What [`deblur`] returns: the image (encoded with the output transfer
+/// function), the report as JSON ([`ipsf_pipeline::DeblurReport`]) and its
+/// lines for the user ([`ipsf_pipeline::DeblurReport::lines`]).
+type Deblurred<'py> = (Bound<'py, PyArrayDyn<f32>>, String, Vec<String>);
+
+/// `ipsf deblur IN (--kernel K | --radius R [...] | --camera C [...])
+/// [--transfer T] [--out-transfer T] [--saturation L] [--method M] [--nsr X
+/// | --noise-sigma S] [--iterations N] [--boundary B]` in memory:
+/// `image` is an array of stored values ([`Photo::from_stored`]) or a path
+/// ([`Photo::read`]), and [`deblur_photo`] does the rest, without the GIL.
+#[pyfunction]
+#[pyo3(signature = (
+    image, kernel=None, kernel_path=None, radius=None, mu=None, angle=None, focus_offset=None,
+    camera=None, depth_mm=None, camera_crop=None, transfer="linear", out_transfer=None,
+    saturation=None, method=None, nsr=None, noise_sigma=None, iterations=None, boundary=None
+))]
+#[allow(clippy::too_many_arguments)]
+fn deblur<'py>(
+    py: Python<'py>,
+    image: &Bound<'py, PyAny>,
+    kernel: Option<PyReadonlyArray2<'py, f64>>,
+    kernel_path: Option<PathBuf>,
+    radius: Option<f64>,
+    mu: Option<f64>,
+    angle: Option<f64>,
+    focus_offset: Option<f64>,
+    camera: Option<PathBuf>,
+    depth_mm: Option<f64>,
+    camera_crop: Option<String>,
+    transfer: &str,
+    out_transfer: Option<&str>,
+    saturation: Option<&str>,
+    method: Option<&str>,
+    nsr: Option<f64>,
+    noise_sigma: Option<f64>,
+    iterations: Option<i64>,
+    boundary: Option<&str>,
+) -> PyResult<Deblurred<'py>> {
+    let image = ImageArg::extract(image, "image")?;
+    // Every parameter first: nothing is copied for a call that fails here.
+    let parse_err = |what: &str, e: String| PyValueError::new_err(format!("{what}: {e}"));
+    let kind = method
+        .map(|m| m.parse::<MethodKind>())
+        .transpose()
+        .map_err(|e| parse_err("method", e))?;
+    let boundary = boundary
+        .map(|b| b.parse::<Boundary>())
+        .transpose()
+        .map_err(|e| parse_err("boundary", e))?
+        .unwrap_or_default();
+    let method =
+        Method::from_flags(kind, nsr, noise_sigma, iterations).map_err(|e| to_py(py_names(e)))?;
+    let transfer = transfer_of("transfer", transfer).map_err(to_py)?;
+    let out_transfer = out_transfer
+        .map(|t| transfer_of("out_transfer", t))
+        .transpose()
+        .map_err(to_py)?;
+    let saturation = match saturation {
+        None => Saturation::default(),
+        Some(s) => s
+            .parse::<Saturation>()
+            .map_err(|e| parse_err("saturation", e))?,
+    };
+    let spec = SourceArgs {
+        kernel: kernel.map(|k| k.as_array().to_owned()),
+        kernel_path,
+        radius,
+        mu,
+        angle,
+        focus_offset,
+        camera,
+        depth_mm,
+        camera_crop,
+    }
+    .spec()
+    .map_err(to_py)?;
+    let stored = match &image {
+        ImageArg::Array(a) => Some(a.image("image").map_err(to_py)?),
+        ImageArg::Path(_) => None,
+    };
+    let path = match image {
+        ImageArg::Path(p) => Some(p),
+        ImageArg::Array(_) => None,
+    };
+    let (out, report, lines) = run(py, move || {
+        let limits = Limits::default();
+        // The kernel source first, as the command line: a bad kernel or
+        // camera file fails before a large photograph is read.
+        let (source, array_kernel) = match spec {
+            SourceSpec::Array(k) => (None, Some(k)),
+            SourceSpec::File(p) => {
+                not_a_folder(&p)?;
+                let kernel = read_kernel(&p, &limits)?;
+                (
+                    Some(KernelSource::Array {
+                        kernel,
+                        name: p.display().to_string(),
+                    }),
+                    None,
+                )
+            }
+            SourceSpec::Ipsf(m) => (Some(KernelSource::Ipsf(m)), None),
+            SourceSpec::Camera {
+                path,
+                depth_mm,
+                crop,
+            } => {
+                not_a_folder(&path)?;
+                let camera = ipsf_optics::Camera::from_file(&path)?;
+                (
+                    Some(KernelSource::Camera {
+                        camera: Box::new(camera),
+                        depth_mm,
+                        crop,
+                    }),
+                    None,
+                )
+            }
+        };
+        let photo = match (stored, path) {
+            (Some(img), _) => Photo::from_stored(img, transfer, saturation),
+            (None, Some(p)) => {
+                not_a_folder(&p)?;
+                Photo::read(&p, transfer, saturation, &limits)?
+            }
+            (None, None) => unreachable!("an image is an array or a path"),
+        };
+        let kernel = match (source, array_kernel) {
+            (Some(s), _) => s,
+            (None, Some(k)) => {
+                check_kernel_array(&k, photo.image.dim())?;
+                KernelSource::Array {
+                    kernel: k,
+                    name: "kernel".into(),
+                }
+            }
+            (None, None) => unreachable!("one kernel source"),
+        };
+        // From `new`, so options added to the pipeline later keep their
+        // defaults here until the Python layer names them.
+        let mut req = DeblurRequest::new(kernel);
+        req.method = method;
+        req.boundary = boundary;
+        req.out_transfer = out_transfer;
+        let (out, report) = deblur_photo(&photo, &req, &|_, _| {}).map_err(py_names)?;
+        let json =
+            serde_json::to_string(&report).map_err(|e| Error::invalid("report", e.to_string()))?;
+        Ok((out, json, report.lines()))
+    })?;
+    Ok((array_of(py, out), report, lines))
+}
+
+/// An image file decoded to linear light, exactly as `ipsf deblur` reads
+/// its input ([`Photo::read`]: the reader, then `transfer`; a DNG only
+/// with `linear`).
+#[pyfunction]
+#[pyo3(signature = (path, transfer="linear"))]
+fn read_image_file<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    transfer: &str,
+) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
+    let transfer = transfer_of("transfer", transfer).map_err(to_py)?;
+    let img = run(py, move || {
+        not_a_folder(&path)?;
+        Ok(Photo::read(&path, transfer, Saturation::Off, &Limits::default())?.image)
+    })?;
+    Ok(array_of(py, img))
+}
+
+/// Linear values encoded with `transfer` and written as the command line
+/// writes its outputs ([`ipsf_core::io::write_image`], default sample
+/// formats: PNG and TIFF 16-bit, `.npy` float32), atomically. Returns the
+/// clipping note, if values were clipped to `[0, 1]`.
+#[pyfunction]
+#[pyo3(signature = (path, image, transfer="linear"))]
+fn write_image_file(
+    py: Python<'_>,
+    path: PathBuf,
+    image: &Bound<'_, PyAny>,
+    transfer: &str,
+) -> PyResult<Option<String>> {
+    let transfer = transfer_of("transfer", transfer).map_err(to_py)?;
+    // Refuse a bad file name before the copy.
+    not_a_folder(&path).map_err(to_py)?;
+    if !ipsf_core::io::ImageFormat::from_path(&path)
+        .map_err(to_py)?
+        .is_writable()
+    {
+        return Err(PyValueError::new_err(format!(
+            "{}: JPEG and DNG are inputs only; write .png, .tif or .npy",
+            path.display()
+        )));
+    }
+    let array = ArrayArg::extract(image)
+        .ok_or_else(|| PyTypeError::new_err("image: expected a float32 or float64 NumPy array"))?;
+    let mut img = array.image("image").map_err(to_py)?;
+    run(py, move || {
+        not_a_folder(&path)?;
+        transfer.encode_image(&mut img);
+        let report = ipsf_core::io::write_image(&path, &img, &WriteOptions::default())?;
+        Ok(report.clipping_note(&path))
+    })
+}
+
+/// The calibration target `ipsf target --size WxH --seed N` writes, as its
+/// cells (0 black, 1 white; one pixel per cell).
+#[pyfunction]
+fn target<'py>(
+    py: Python<'py>,
+    width: usize,
+    height: usize,
+    seed: u64,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let t = run(py, move || {
+        Target::generate(width, height, seed).map_err(|e| Error::invalid("size", e.to_string()))
+    })?;
+    Ok(t.cells.into_pyarray(py))
+}
+
+/// A calibration error as a bad argument (`ValueError`) naming `name`;
+/// the library's own errors keep their kind.
+fn calib_error(name: &str, e: CalibError) -> Error {
+    match e {
+        CalibError::Core(e) => e,
+        other => Error::invalid(name, other.to_string()),
+    }
+}
+
+/// The shot on the linear scale, one plane (colour: the channel mean; a
+/// pixel saturated in any channel stays saturated), as `ipsf calibrate`
+/// makes it.
+fn linear_plane(mut image: Image, transfer: Transfer) -> Plane {
+    transfer.decode_image(&mut image);
+    let planes = image.into_planes();
+    if planes.len() == 1 {
+        return planes.into_iter().next().expect("one plane");
+    }
+    let n = planes.len() as f32;
+    let mut sum = planes[0].clone();
+    for p in &planes[1..] {
+        sum += p;
+    }
+    let mut out = sum.mapv(|v| v / n);
+    for p in &planes {
+        for (o, &v) in out.iter_mut().zip(p.iter()) {
+            if v >= 1.0 {
+                *o = 1.0;
+            }
+        }
+    }
+    out
+}
+
+/// The report of `ipsf calibrate --json`, field for field.
+fn calibration_json(c: &Calibration, size: usize, transfer: Transfer) -> serde_json::Value {
+    let r = &c.registration;
+    let m = &c.model;
+    serde_json::json!({
+        "kernel_size": size,
+        "transfer": transfer.to_string(),
+        "model": {
+            "radius_px": m.radius_px,
+            "focus_offset": m.focus_offset,
+            "centre_px": [m.centre_px.0, m.centre_px.1],
+        },
+        "l1_from_model": m.l1,
+        "mass_outside_model": m.mass_outside,
+        "residual_rms": c.residual_rms,
+        "coverage": r.coverage,
+        "px_per_cell": r.px_per_cell,
+        "match_score": r.match_score,
+        "alignment_blocks": r.blocks,
+        "fiducials_px": c.fiducials.centres_px.iter().map(|p| [p.0, p.1]).collect::<Vec<_>>(),
+        "homography": r.homography.0,
+        "equations": c.equations,
+        "saturated_px": c.saturated,
+        "iterations": c.iterations,
+        "edge_mass": c.edge_mass,
+    })
+}
+
+/// An image argument read or converted, with its name for messages (the
+/// path, or `what` for an array).
+fn load(arg: (Option<Image>, Option<PathBuf>), what: &str) -> ipsf_core::Result<(Image, String)> {
+    match arg {
+        (Some(img), _) => Ok((img, what.to_string())),
+        (None, Some(p)) => {
+            not_a_folder(&p)?;
+            let img = read_image(&p, &Limits::default())?;
+            Ok((img, p.display().to_string()))
+        }
+        (None, None) => unreachable!("an array or a path"),
+    }
+}
+
+/// An [`ImageArg`] split into the converted array (copied now, under the
+/// GIL) or the path (read later, without it; a folder is refused now).
+fn split(arg: ImageArg<'_>, name: &str) -> ipsf_core::Result<(Option<Image>, Option<PathBuf>)> {
+    match arg {
+        ImageArg::Array(a) => Ok((Some(a.image(name)?), None)),
+        ImageArg::Path(p) => {
+            not_a_folder(&p)?;
+            Ok((None, Some(p)))
+        }
+    }
+}
+
+/// What [`calibrate`] returns: the kernel, the report as JSON and the
+/// warning about mass on the kernel's edge, if any.
+type Calibrated<'py> = (Bound<'py, PyArray2<f64>>, String, Option<String>);
+
+/// `ipsf calibrate SHOT --target TARGET [--size N] [--transfer T] --json`
+/// in memory: `shot` and `target` are arrays (stored values; the target's
+/// cells) or paths.
+#[pyfunction]
+#[pyo3(signature = (shot, target, size=None, transfer="linear"))]
+fn calibrate<'py>(
+    py: Python<'py>,
+    shot: &Bound<'py, PyAny>,
+    target: &Bound<'py, PyAny>,
+    size: Option<i64>,
+    transfer: &str,
+) -> PyResult<Calibrated<'py>> {
+    let shot = ImageArg::extract(shot, "shot")?;
+    let target = ImageArg::extract(target, "target")?;
+    let limits = Limits::default();
+    let size = match size {
+        None => 41,
+        Some(n) if n >= 3 && n % 2 == 1 && (n as u64) <= limits.max_kernel_side as u64 => {
+            n as usize
+        }
+        Some(n) => {
+            return Err(PyValueError::new_err(format!(
+                "size: must be an odd number of at least 3 and at most {}, got {n}",
+                limits.max_kernel_side
+            )));
+        }
+    };
+    let transfer = transfer_of("transfer", transfer).map_err(to_py)?;
+    let target = split(target, "target").map_err(to_py)?;
+    let shot = split(shot, "shot").map_err(to_py)?;
+    let (cal, json, warning) = run(py, move || {
+        let (target_img, target_name) = load(target, "target")?;
+        let target = Target::from_image(&target_img, &target_name).map_err(|e| {
+            Error::invalid(
+                "target",
+                format!("{e}; were the shot and target swapped? (the shot comes first)"),
+            )
+        })?;
+        drop(target_img);
+        let (shot_img, shot_name) = load(shot, "shot")?;
+        if Target::from_image(&shot_img, "").is_ok() {
+            return Err(Error::invalid(
+                "shot",
+                format!(
+                    "{shot_name}: this is a target file, not a photograph of one (were the shot and target swapped?)"
+                ),
+            ));
+        }
+        let plane = linear_plane(shot_img, transfer);
+        let opts = CalibrateOptions {
+            size,
+            ..CalibrateOptions::default()
+        };
+        let cal = ipsf_calib::calibrate(&plane, &target, &opts, &|_| {})
+            .map_err(|e| calib_error(&shot_name, e))?;
+        let warning = (cal.edge_mass > 0.01).then(|| {
+            format!(
+                "{:.1} % of the kernel's mass is on the edge of the {size} x {size} array; the support may be cut (use a larger size)",
+                100.0 * cal.edge_mass
+            )
+        });
+        let json = calibration_json(&cal, size, transfer).to_string();
+        Ok((cal, json, warning))
+    })?;
+    Ok((cal.kernel.into_pyarray(py), json, warning))
+}
+
+/// One channel's noise as [`fit_noise`] returns it: `(a, b, full_well_e,
+/// read_noise, rms_sigma, sigma, sigma_range)`; the model's fields are
+/// `None` when the image could not be fitted (then `sigma` is the Gaussian
+/// estimate the pipeline falls back to).
+type ChannelFit = (
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+    f64,
+    Option<(f64, f64)>,
+);
+
+/// The Poisson-Gaussian noise fit of each channel of linear values, exactly
+/// as the pipeline fits it when deblurring with the noise estimated
+/// (`ipsf_pipeline::noise::estimate`, saturated pixels, values >= 1, left
+/// out).
+#[pyfunction]
+fn fit_noise(py: Python<'_>, image: &Bound<'_, PyAny>) -> PyResult<Vec<ChannelFit>> {
+    let image = split(ImageArg::extract(image, "image")?, "image").map_err(to_py)?;
+    run(py, move || {
+        let (img, _) = load(image, "image")?;
+        let photo = Photo::from_stored(img, Transfer::Linear, Saturation::default());
+        Ok(photo
+            .image
+            .planes()
+            .iter()
+            .enumerate()
+            .map(|(c, plane)| {
+                let (n, model) = ipsf_pipeline::noise::estimate(plane, photo.saturated.get(c));
+                (
+                    model.map(|m| m.a),
+                    model.map(|m| m.b),
+                    n.full_well_e,
+                    n.read_noise,
+                    model.map(|_| n.sigma),
+                    n.sigma,
+                    n.sigma_range,
+                )
+            })
+            .collect())
+    })
+}
