@@ -76,7 +76,7 @@ def _is_path(a: Any) -> bool:
     return isinstance(a, (str, os.PathLike))
 
 
-def _array(a: Any, name: str) -> np.ndarray:
+def _array(a: Any, name: str, expected: str = "a NumPy array") -> np.ndarray:
     """``a`` as an ndarray without copying it (a list or an object with
     ``__array__`` is converted); TypeError for what is not an array of
     numbers, ValueError for a dtype other than float32/float64."""
@@ -85,7 +85,7 @@ def _array(a: Any, name: str) -> np.ndarray:
     elif isinstance(a, (list, tuple)) or hasattr(a, "__array__") or hasattr(a, "__array_interface__"):
         arr = np.asarray(a)
     else:
-        raise TypeError(f"{name}: expected a NumPy array, got {type(a).__name__}")
+        raise TypeError(f"{name}: expected {expected}, got {type(a).__name__}")
     if arr.dtype.kind not in "fiucb":
         raise TypeError(f"{name}: expected an array of numbers, got dtype {arr.dtype}")
     if not (arr.dtype.kind == "f" and arr.dtype.itemsize in (4, 8)):
@@ -108,11 +108,11 @@ def _check_image_shape(arr: np.ndarray, name: str) -> None:
         raise ValueError(f"{name}: {w} x {h} = {h * w} pixels exceeds the limit of {limit}")
 
 
-def _image_array(a: Any, name: str) -> np.ndarray:
+def _image_array(a: Any, name: str, expected: str = "a NumPy array") -> np.ndarray:
     """An image array checked and passed on as float32 or float64 in native
     byte order, without a copy when it already is (the native side converts
     while it copies)."""
-    arr = _array(a, name)
+    arr = _array(a, name, expected)
     _check_image_shape(arr, name)
     if not arr.dtype.isnative:
         arr = arr.astype(np.float32 if arr.dtype.itemsize == 4 else np.float64)
@@ -123,7 +123,7 @@ def _image_or_path(a: Any, name: str) -> Any:
     """A path (as ``str``) or a checked image array."""
     if _is_path(a):
         return os.fspath(a)
-    return _image_array(a, name)
+    return _image_array(a, name, "a NumPy array or a path")
 
 
 def _float_image(a: Any, name: str) -> np.ndarray:

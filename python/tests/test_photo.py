@@ -107,6 +107,24 @@ def test_deblur_camera_crop_equals_cli(cli, tmp_path, root):
     assert _max_diff(got, np.load(out)) <= 1e-6 and rep == report
 
 
+def test_deblur_perspective_camera_kernel_field_equals_cli(cli, tmp_path, root):
+    # A thin lens swept toward the scene: a kernel field over the frame.
+    cam = root / "examples" / "cameras" / "thin_camera_sweep.toml"
+    sharp = blurred_card(128)[:96].astype(np.float64)
+    stored = np.clip(blur_circular(sharp, ipsf.kernel(radius=16.7)), 0, 1).astype(np.float32)
+    src = tmp_path / "in.npy"
+    np.save(src, stored)
+    out, report = _cli_deblur(cli, tmp_path, src, "--camera", cam, "--camera-crop", "256,192,128,96",
+                              "--nsr", "1e-2")
+    expected = np.load(out)
+    assert report["kernel"]["cells"] != [1, 1]
+    for image in (src, stored):
+        got, rep = ipsf.deblur(image, camera=cam, camera_crop="256,192,128,96", nsr=1e-2,
+                               return_report=True)
+        assert _max_diff(got, expected) <= 1e-6
+        assert rep == report
+
+
 def test_deblur_kernel_file_and_array_equal_cli(cli, tmp_path):
     sharp = blurred_card(80).astype(np.float64)
     k = ipsf.kernel(radius=4, mu=0.3, angle=45)
