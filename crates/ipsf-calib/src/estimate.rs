@@ -19,25 +19,52 @@
 //! # Estimator
 //!
 //! ```text
-//! k = argmin  1/2 || M (T k - o) ||^2 + lambda/2 || grad k ||^2
+//! k = argmin  1/2 || M (T k - o) ||^2 + lambda/2 sum_e w_e (D_e k)^2
 //!     subject to k >= 0, sum k = 1
 //! ```
 //!
-//! `M` selects the equations (saturated pixels out), `grad` is the forward
-//! difference with zero outside the `N x N` support (so mass on the support's
-//! edge is penalised), and `lambda = smoothness * sum_p M(p) (t(p) - m)^2`,
-//! that is, `smoothness` relative to the data term's mean diagonal. The
-//! problem is solved by FISTA (Beck and Teboulle 2009, "A fast iterative
-//! shrinkage-thresholding algorithm for linear inverse problems", SIAM J.
-//! Imaging Sci. 2(1), doi:10.1137/080716542) with the projection onto the
-//! probability simplex (Duchi, Shalev-Shwartz, Singer and Chandra 2008,
-//! "Efficient projections onto the l1-ball for learning in high
-//! dimensions", ICML) as its proximal step. `T k` and `T^T r` are products
-//! with the FFT of `t` ([`ipsf_core::fft`]): the normal equations are
-//! diagonal in the Fourier basis up to the crop to the region and the
+//! `M` selects the equations (saturated pixels out), `D_e` is the
+//! difference across edge `e` between neighbouring elements, with zero
+//! outside the `N x N` support (so mass on the support's edge is
+//! penalised), and `lambda = smoothness * sum_p M(p) (t(p) - m)^2`, that
+//! is, `smoothness` relative to the data term's mean diagonal.
+//!
+//! The weights make the prior *relative*: `w_e = epsilon / (kbar_e +
+//! epsilon)` with `kbar_e` the mean of the kernel at the edge's two ends
+//! and `epsilon = floor / N^2`. Where the kernel is well above `epsilon`
+//! the penalty is `epsilon sum (D k)^2 / k`, the roughness penalty of Good
+//! and Gaskins for probability densities (1971, "Nonparametric roughness
+//! penalties for probability densities", Biometrika 58(2),
+//! doi:10.1093/biomet/58.2.255; it is 4 `||grad sqrt k||^2`, the Fisher
+//! information), which leaves a sharp peak or rim where the kernel carries
+//! its mass; where the kernel is below `epsilon` (its tails and the empty
+//! corners of the array, where the estimate is mostly noise) it is the
+//! plain gradient prior at full weight. The weights come from the previous
+//! estimate and are held fixed while FISTA solves the quadratic problem,
+//! for [`EstimateOptions::reweightings`] rounds (the lagged-diffusivity
+//! fixed point of Vogel and Oman 1996, "Iterative methods for total
+//! variation denoising", SIAM J. Sci. Comput. 17(1),
+//! doi:10.1137/0917016). With no rounds every weight is 1: the plain
+//! gradient prior.
+//!
+//! Each quadratic problem is solved by FISTA (Beck and Teboulle 2009, "A
+//! fast iterative shrinkage-thresholding algorithm for linear inverse
+//! problems", SIAM J. Imaging Sci. 2(1), doi:10.1137/080716542) with the
+//! projection onto the probability simplex (Duchi, Shalev-Shwartz, Singer
+//! and Chandra 2008, "Efficient projections onto the l1-ball for learning
+//! in high dimensions", ICML) as its proximal step. `T k` and `T^T r` are
+//! products with the FFT of `t` ([`ipsf_core::fft`]): the normal equations
+//! are diagonal in the Fourier basis up to the crop to the region and the
 //! support. The step is `1 / L` with `L` the largest eigenvalue of
-//! `T^T M T` by power iteration, plus `8 lambda`, the largest of the
-//! prior's.
+//! `T^T M T` by power iteration, plus `8 lambda`, a bound on the prior's
+//! (every weight is at most 1).
+//!
+//! The plain prior must either smooth the kernel's peak away or leave its
+//! tails noisy. Measured on the synthetic 8-bit cameras of the tests, with
+//! the true registration and lighting, the plain prior's best L1 distance
+//! from the true kernel over `smoothness` from `1e-3` to 1 is 0.090 for a
+//! sweep of `R = 13.5` px and 0.063 for `R = 5` px; the relative prior's
+//! (`smoothness = 1`, `floor = 1`, two rounds) is 0.033 and 0.030.
 
 use ipsf_core::fft::{Crop, Fft2, Spectrum, fast_size, transfer_function};
 use ndarray::{Array2, ArrayView2};
@@ -47,17 +74,26 @@ use crate::CalibError;
 
 /// Options of [`estimate_kernel`].
 ///
-/// By default, `size = 41`, `smoothness = 1e-3`, `max_iterations = 400` and
-/// `tolerance = 1e-6`.
+/// By default, `size = 41`, `smoothness = 1.0`, `reweightings = 2`,
+/// `floor = 1.0`, `max_iterations = 400` and `tolerance = 1e-6`: the
+/// relative prior of the module docs. `reweightings = 0` gives the plain
+/// gradient prior, for which a `smoothness` near `1e-3` suits.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EstimateOptions {
     /// Odd kernel side `N`.
     pub size: usize,
-    /// Weight of the gradient prior relative to the data term (module docs).
+    /// Weight of the prior relative to the data term (module docs).
     pub smoothness: f64,
-    /// Most FISTA iterations.
+    /// Rounds of the relative prior's weights, each taken from the previous
+    /// round's kernel (module docs); 0 for the plain gradient prior.
+    pub reweightings: usize,
+    /// Floor `epsilon` of the relative prior, in units of `1 / N^2` (the
+    /// level of a kernel spread evenly over the whole array).
+    pub floor: f64,
+    /// Most FISTA iterations per round.
     pub max_iterations: usize,
-    /// Stop when an iteration changes the kernel by less than this in L1.
+    /// Stop a round when an iteration changes the kernel by less than this
+    /// in L1.
     pub tolerance: f64,
 }
 
@@ -65,7 +101,9 @@ impl Default for EstimateOptions {
     fn default() -> Self {
         EstimateOptions {
             size: 41,
-            smoothness: 1e-3,
+            smoothness: 1.0,
+            reweightings: 2,
+            floor: 1.0,
             max_iterations: 400,
             tolerance: 1e-6,
         }
@@ -82,7 +120,7 @@ pub struct KernelFit {
     pub residual_rms: f64,
     /// Number of equations (unsaturated pixels of the region).
     pub equations: usize,
-    /// FISTA iterations run.
+    /// FISTA iterations run, over all rounds.
     pub iterations: usize,
 }
 
@@ -192,10 +230,36 @@ pub fn estimate_kernel(
     mask: &Array2<bool>,
     opts: &EstimateOptions,
 ) -> Result<KernelFit, CalibError> {
+    estimate_kernel_from(sharp, observed, mask, opts, None)
+}
+
+/// [`estimate_kernel`] starting from `initial` (`N x N`, projected onto the
+/// simplex first) instead of the flat kernel: a warm start when the problem
+/// changed little. With the relative prior, `initial` also gives the first
+/// round's weights (without it, a plain-prior fit does).
+///
+/// # Errors
+/// As [`estimate_kernel`], and [`CalibError::Invalid`] when `initial` is
+/// not `N x N`.
+pub fn estimate_kernel_from(
+    sharp: &Array2<f64>,
+    observed: &Array2<f64>,
+    mask: &Array2<bool>,
+    opts: &EstimateOptions,
+    initial: Option<&Array2<f64>>,
+) -> Result<KernelFit, CalibError> {
     let n = opts.size;
     if n % 2 == 0 || n < 3 {
         return Err(CalibError::Invalid(format!(
             "kernel size must be odd and >= 3, got {n}"
+        )));
+    }
+    if let Some(k) = initial
+        && k.dim() != (n, n)
+    {
+        return Err(CalibError::Invalid(format!(
+            "the initial kernel is {:?}, not {n} x {n}",
+            k.dim()
         )));
     }
     let (hh, ww) = observed.dim();
@@ -227,78 +291,233 @@ pub fn estimate_kernel(
             "the rendered target has no contrast".into(),
         ));
     }
+    let problem = Problem::new(&centred, observed, mask, n, mean);
     let lambda = opts.smoothness * data_diag;
-    let op = Operator::new(centred.view(), n);
-    let o: Vec<f64> = observed.iter().map(|v| v - mean).collect();
-    let m: Vec<bool> = mask.iter().copied().collect();
-    let normal = |k: &[f64]| -> Vec<f64> {
-        let mut r = op.forward(k);
-        r.par_iter_mut().zip(&m).for_each(|(v, &keep)| {
-            if !keep {
-                *v = 0.0;
-            }
-        });
-        op.adjoint(&r)
+    let mut x = match initial {
+        Some(k) => project_simplex(&k.iter().copied().collect::<Vec<f64>>()),
+        None => vec![1.0 / (n * n) as f64; n * n],
     };
-    // Largest eigenvalue of T^T M T by power iteration from a fixed start.
-    let mut v: Vec<f64> = (0..n * n)
-        .map(|i| 1.0 + ((i * 7919) % 13) as f64 / 13.0)
-        .collect();
-    let mut l_data = 0.0;
-    for _ in 0..20 {
-        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        v.iter_mut().for_each(|x| *x /= norm);
-        let w = normal(&v);
-        l_data = w.iter().zip(&v).map(|(a, b)| a * b).sum::<f64>();
-        v = w;
-    }
-    // Power iteration approaches the top eigenvalue from below.
-    let lip = 1.1 * l_data + 8.0 * lambda;
-    let at_o = {
-        let mut r: Vec<f64> = o.clone();
-        r.iter_mut().zip(&m).for_each(|(v, &keep)| {
-            if !keep {
-                *v = 0.0;
-            }
-        });
-        op.adjoint(&r)
-    };
-    let mut x = vec![1.0 / (n * n) as f64; n * n];
-    let mut y = x.clone();
-    let mut tk = 1.0f64;
     let mut iterations = 0;
-    for it in 0..opts.max_iterations {
-        iterations = it + 1;
-        let ty = normal(&y);
-        let lap = laplacian(&y, n);
-        let step: Vec<f64> = (0..n * n)
-            .map(|i| y[i] - (ty[i] - at_o[i] + lambda * lap[i]) / lip)
-            .collect();
-        let xn = project_simplex(&step);
-        let change: f64 = xn.iter().zip(&x).map(|(a, b)| (a - b).abs()).sum();
-        let tn = 0.5 * (1.0 + (1.0 + 4.0 * tk * tk).sqrt());
-        let beta = (tk - 1.0) / tn;
-        y = xn.iter().zip(&x).map(|(a, b)| a + beta * (a - b)).collect();
-        x = xn;
-        tk = tn;
-        if change < opts.tolerance {
-            break;
-        }
+    let flat = EdgeWeights::uniform(n);
+    if opts.reweightings == 0 || initial.is_none() {
+        // The plain prior; with the relative prior, the first reference.
+        let plain = if opts.reweightings == 0 {
+            opts.smoothness
+        } else {
+            PLAIN_REFERENCE_SMOOTHNESS
+        };
+        iterations += problem.fista(&mut x, plain * data_diag, &flat, opts);
     }
-    let pred = op.forward(&x);
-    let ss: f64 = pred
-        .iter()
-        .zip(&o)
-        .zip(&m)
-        .filter(|(_, keep)| **keep)
-        .map(|((p, q), _)| (p - q).powi(2))
-        .sum();
+    let floor = opts.floor / (n * n) as f64;
+    for _ in 0..opts.reweightings {
+        let w = EdgeWeights::relative(&x, n, floor);
+        iterations += problem.fista(&mut x, lambda, &w, opts);
+    }
+    let residual_rms = problem.residual_rms(&x);
     Ok(KernelFit {
         kernel: Array2::from_shape_vec((n, n), x).expect("n x n"),
-        residual_rms: (ss / equations as f64).sqrt(),
+        residual_rms,
         equations,
         iterations,
     })
+}
+
+/// Smoothness of the plain-prior fit that gives the relative prior its
+/// first weights when no initial kernel does (the plain prior's usual
+/// weight: it keeps the kernel's peak, which the weights must see).
+pub const PLAIN_REFERENCE_SMOOTHNESS: f64 = 1e-3;
+
+/// The data term of one estimate: the operator, the equations, the step.
+struct Problem {
+    op: Operator,
+    /// `o - m` on the region, row-major.
+    o: Vec<f64>,
+    mask: Vec<bool>,
+    /// `T^T M (o - m)`.
+    at_o: Vec<f64>,
+    /// Largest eigenvalue of `T^T M T` (power iteration).
+    l_data: f64,
+    n: usize,
+}
+
+impl Problem {
+    fn new(
+        centred: &Array2<f64>,
+        observed: &Array2<f64>,
+        mask: &Array2<bool>,
+        n: usize,
+        mean: f64,
+    ) -> Problem {
+        let op = Operator::new(centred.view(), n);
+        let o: Vec<f64> = observed.iter().map(|v| v - mean).collect();
+        let mask: Vec<bool> = mask.iter().copied().collect();
+        let mut masked = o.clone();
+        masked.iter_mut().zip(&mask).for_each(|(v, &keep)| {
+            if !keep {
+                *v = 0.0;
+            }
+        });
+        let at_o = op.adjoint(&masked);
+        let mut p = Problem {
+            op,
+            o,
+            mask,
+            at_o,
+            l_data: 0.0,
+            n,
+        };
+        // Largest eigenvalue of T^T M T by power iteration from a fixed start.
+        let mut v: Vec<f64> = (0..n * n)
+            .map(|i| 1.0 + ((i * 7919) % 13) as f64 / 13.0)
+            .collect();
+        for _ in 0..20 {
+            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            v.iter_mut().for_each(|x| *x /= norm);
+            let w = p.normal(&v);
+            p.l_data = w.iter().zip(&v).map(|(a, b)| a * b).sum::<f64>();
+            v = w;
+        }
+        p
+    }
+
+    /// `T^T M T k`.
+    fn normal(&self, k: &[f64]) -> Vec<f64> {
+        let mut r = self.op.forward(k);
+        r.par_iter_mut().zip(&self.mask).for_each(|(v, &keep)| {
+            if !keep {
+                *v = 0.0;
+            }
+        });
+        self.op.adjoint(&r)
+    }
+
+    /// FISTA on `1/2 ||M (T k - o)||^2 + lambda/2 sum_e w_e (D_e k)^2` over
+    /// the simplex, from `x` (updated in place): the iterations run.
+    fn fista(
+        &self,
+        x: &mut Vec<f64>,
+        lambda: f64,
+        w: &EdgeWeights,
+        opts: &EstimateOptions,
+    ) -> usize {
+        let n = self.n;
+        // Power iteration approaches the top eigenvalue from below; the
+        // weighted Laplacian's largest eigenvalue is at most 8 max w <= 8.
+        let lip = 1.1 * self.l_data + 8.0 * lambda;
+        let mut y = x.clone();
+        let mut tk = 1.0f64;
+        let mut iterations = 0;
+        for it in 0..opts.max_iterations {
+            iterations = it + 1;
+            let ty = self.normal(&y);
+            let lap = w.laplacian(&y);
+            let step: Vec<f64> = (0..n * n)
+                .map(|i| y[i] - (ty[i] - self.at_o[i] + lambda * lap[i]) / lip)
+                .collect();
+            let xn = project_simplex(&step);
+            let change: f64 = xn.iter().zip(x.iter()).map(|(a, b)| (a - b).abs()).sum();
+            let tn = 0.5 * (1.0 + (1.0 + 4.0 * tk * tk).sqrt());
+            let beta = (tk - 1.0) / tn;
+            y = xn
+                .iter()
+                .zip(x.iter())
+                .map(|(a, b)| a + beta * (a - b))
+                .collect();
+            *x = xn;
+            tk = tn;
+            if change < opts.tolerance {
+                break;
+            }
+        }
+        iterations
+    }
+
+    /// RMS of `M (T k - o)` over the equations.
+    fn residual_rms(&self, k: &[f64]) -> f64 {
+        let pred = self.op.forward(k);
+        let (ss, count) = pred
+            .iter()
+            .zip(&self.o)
+            .zip(&self.mask)
+            .filter(|(_, keep)| **keep)
+            .fold((0.0, 0usize), |(s, c), ((p, q), _)| {
+                (s + (p - q).powi(2), c + 1)
+            });
+        (ss / count.max(1) as f64).sqrt()
+    }
+}
+
+/// Weights of the prior's differences: `wx[i (n + 1) + j]` for the edge
+/// between `(i, j - 1)` and `(i, j)`, `wy[i n + j]` for the edge between
+/// `(i - 1, j)` and `(i, j)`; an edge to an element outside the support
+/// (taken as zero) is included, so mass on the support's edge is
+/// penalised.
+struct EdgeWeights {
+    n: usize,
+    wx: Vec<f64>,
+    wy: Vec<f64>,
+}
+
+impl EdgeWeights {
+    /// Every weight 1: the plain gradient prior.
+    fn uniform(n: usize) -> EdgeWeights {
+        EdgeWeights {
+            n,
+            wx: vec![1.0; n * (n + 1)],
+            wy: vec![1.0; (n + 1) * n],
+        }
+    }
+
+    /// `epsilon / (kbar + epsilon)` with `kbar` the mean of `k` at the two
+    /// ends of the edge (module docs).
+    fn relative(k: &[f64], n: usize, epsilon: f64) -> EdgeWeights {
+        let at = |i: isize, j: isize| {
+            if i >= 0 && j >= 0 && (i as usize) < n && (j as usize) < n {
+                k[i as usize * n + j as usize].max(0.0)
+            } else {
+                0.0
+            }
+        };
+        let weight = |a: f64, b: f64| epsilon / (0.5 * (a + b) + epsilon);
+        let (ni, nn) = (n as isize, n + 1);
+        let mut wx = vec![0.0; n * nn];
+        let mut wy = vec![0.0; nn * n];
+        for i in 0..ni {
+            for j in 0..=ni {
+                wx[i as usize * nn + j as usize] = weight(at(i, j - 1), at(i, j));
+            }
+        }
+        for i in 0..=ni {
+            for j in 0..ni {
+                wy[i as usize * n + j as usize] = weight(at(i - 1, j), at(i, j));
+            }
+        }
+        EdgeWeights { n, wx, wy }
+    }
+
+    /// `D^T W D k`: the gradient of `1/2 sum_e w_e (D_e k)^2`.
+    fn laplacian(&self, k: &[f64]) -> Vec<f64> {
+        let n = self.n;
+        let at = |i: isize, j: isize| {
+            if i >= 0 && j >= 0 && (i as usize) < n && (j as usize) < n {
+                k[i as usize * n + j as usize]
+            } else {
+                0.0
+            }
+        };
+        let mut out = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                let (ii, jj) = (i as isize, j as isize);
+                let v = k[i * n + j];
+                out[i * n + j] = self.wx[i * (n + 1) + j] * (v - at(ii, jj - 1))
+                    + self.wx[i * (n + 1) + j + 1] * (v - at(ii, jj + 1))
+                    + self.wy[i * n + j] * (v - at(ii - 1, jj))
+                    + self.wy[(i + 1) * n + j] * (v - at(ii + 1, jj));
+            }
+        }
+        out
+    }
 }
 
 /// `k * t` on the region: `sharp` is the region grown by `N / 2` per side,
@@ -308,31 +527,6 @@ pub fn blur_valid(sharp: &Array2<f64>, kernel: &Array2<f64>) -> Array2<f64> {
     let op = Operator::new(sharp.view(), n);
     let k: Vec<f64> = kernel.iter().copied().collect();
     Array2::from_shape_vec((op.hh, op.ww), op.forward(&k)).expect("region shape")
-}
-
-/// `D^T D k` for forward differences with zero outside the support: the
-/// negative 5-point Laplacian `4 k - (neighbours)`.
-fn laplacian(k: &[f64], n: usize) -> Vec<f64> {
-    let mut out = vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..n {
-            let mut s = 4.0 * k[i * n + j];
-            if i > 0 {
-                s -= k[(i - 1) * n + j];
-            }
-            if i + 1 < n {
-                s -= k[(i + 1) * n + j];
-            }
-            if j > 0 {
-                s -= k[i * n + j - 1];
-            }
-            if j + 1 < n {
-                s -= k[i * n + j + 1];
-            }
-            out[i * n + j] = s;
-        }
-    }
-    out
 }
 
 /// Euclidean projection onto `{x >= 0, sum x = 1}` (Duchi et al. 2008,
@@ -438,8 +632,10 @@ mod tests {
         let opts = EstimateOptions {
             size: n,
             smoothness: 0.0,
+            reweightings: 0,
             max_iterations: 2000,
             tolerance: 1e-12,
+            ..EstimateOptions::default()
         };
         let fit = estimate_kernel(&sharp, &obs, &mask, &opts).unwrap();
         let l1: f64 = fit.kernel.iter().zip(&k).map(|(a, b)| (a - b).abs()).sum();

@@ -46,6 +46,17 @@ impl Homography {
         Some(Homography(c.map(|v| v / det)))
     }
 
+    /// This map followed by the translation `(dx, dy)` of the sensor
+    /// plane: `(x, y) -> (x + dx, y + dy)`.
+    pub fn translated(&self, dx: f64, dy: f64) -> Homography {
+        let mut h = self.0;
+        for k in 0..3 {
+            h[k] += dx * self.0[6 + k];
+            h[3 + k] += dy * self.0[6 + k];
+        }
+        Homography(h)
+    }
+
     /// Local scale `sqrt(|det J|)` of the map at `(u, v)`: sensor pixels
     /// per cell there.
     pub fn scale_at(&self, u: f64, v: f64) -> f64 {

@@ -15,6 +15,8 @@
 //! - [`lighting`]: stage 3, smooth illumination gain and offset;
 //! - [`estimate`]: stage 4, the kernel by regularised, constrained least
 //!   squares;
+//! - [`phase`]: stage 4a, the registration's sub-pixel translation, fitted
+//!   with the kernel;
 //! - [`model`]: the best-fitting model IPSF beside it;
 //! - [`calibrate`]: all stages in order.
 //!
@@ -27,9 +29,10 @@
 //!   the [`geometry::Homography`] maps them to sensor pixels.
 //! - The kernel is odd `N x N`, non-negative, sums to 1; its centre element
 //!   is where the registered target puts a point. A kernel and a
-//!   registration that differ by one translation explain a shot equally
-//!   well: the registration fixes it (from the fiducial centroids, which a
-//!   centrosymmetric blur does not move).
+//!   registration that differ by a whole-pixel translation explain a shot
+//!   equally well: the fiducial centroids fix the whole pixels (a
+//!   centrosymmetric blur does not move them), and [`phase`] fits the
+//!   fraction of a pixel, which the discrete model does see.
 
 // `!(x > t)` is how the checks here say "not above t, or NaN".
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -39,16 +42,18 @@ pub mod estimate;
 pub mod geometry;
 pub mod lighting;
 pub mod model;
+pub mod phase;
 pub mod register;
 pub mod target;
 
-use ndarray::Array2;
+use ndarray::{Array2, s};
 
 pub use detect::{Fiducials, detect_fiducials};
-pub use estimate::{EstimateOptions, KernelFit, blur_valid, estimate_kernel};
+pub use estimate::{EstimateOptions, KernelFit, blur_valid, estimate_kernel, estimate_kernel_from};
 pub use geometry::{Homography, PixelRect, render};
 pub use lighting::Lighting;
 pub use model::{ModelFit, fit_model};
+pub use phase::{Phase, fit_phase};
 pub use register::{Registration, register};
 pub use target::{Layout, Target};
 
@@ -90,13 +95,13 @@ pub enum CalibError {
 
 /// Options of [`calibrate`].
 ///
-/// By default, `size = 41`, `smoothness = 1e-3`, `saturation = 1.0` and
+/// By default, `size = 41`, `smoothness = 1.0`, `saturation = 1.0` and
 /// `max_region_px = 1024`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CalibrateOptions {
     /// Odd kernel side `N`.
     pub size: usize,
-    /// Gradient prior weight ([`estimate`]).
+    /// Weight of the final estimate's relative prior ([`estimate`]).
     pub smoothness: f64,
     /// Linear values at or above this are saturated (left out).
     pub saturation: f32,
@@ -110,7 +115,7 @@ impl Default for CalibrateOptions {
     fn default() -> Self {
         CalibrateOptions {
             size: 41,
-            smoothness: 1e-3,
+            smoothness: 1.0,
             saturation: 1.0,
             max_region_px: 1024,
         }
@@ -124,8 +129,10 @@ pub struct Calibration {
     pub kernel: Array2<f64>,
     /// Stage 1.
     pub fiducials: Fiducials,
-    /// Stage 2.
+    /// Stage 2, with the homography translated by the phase.
     pub registration: Registration,
+    /// Stage 4a.
+    pub phase: Phase,
     /// Stage 3 (the joint refit).
     pub lighting: Lighting,
     /// Stage 4's fit (the kernel is in [`Calibration::kernel`]).
@@ -191,22 +198,58 @@ pub fn calibrate(
             (observed[[i, j]] - l.offset_at(x, y)) / l.gain_at(x, y)
         })
     };
-    let eo = EstimateOptions {
+    // The first estimate, the phase search and the lighting refit use the
+    // plain gradient prior; the final estimate the relative one, weighted
+    // from the phase search's kernel.
+    let plain = EstimateOptions {
+        size: n,
+        smoothness: estimate::PLAIN_REFERENCE_SMOOTHNESS,
+        reweightings: 0,
+        ..EstimateOptions::default()
+    };
+    let relative = EstimateOptions {
         size: n,
         smoothness: opts.smoothness,
         ..EstimateOptions::default()
     };
     progress("estimation");
-    let first = estimate_kernel(&sharp, &normalise(&lighting0), &mask, &eo)?;
-    // Joint lighting refit on the whole region with the first kernel, then
-    // the final estimate.
+    let observed0 = normalise(&lighting0);
+    let first = estimate_kernel(&sharp, &observed0, &mask, &plain)?;
+    // The registration's sub-pixel phase, on a central subregion.
+    progress("sub-pixel phase");
+    let side = phase_region_side(n);
+    let sub = region(target, &hom, (w, h), c, side)?;
+    let (oy, ox) = (sub.y0 - rect.y0, sub.x0 - rect.x0);
+    let window = s![oy..oy + sub.height, ox..ox + sub.width];
+    let phase = fit_phase(
+        &target.cells,
+        &hom,
+        sub,
+        &observed0.slice(window).to_owned(),
+        &mask.slice(window).to_owned(),
+        &first.kernel,
+        &plain,
+    )?;
+    let hom = phase.homography;
+    let inv = hom
+        .inverse()
+        .expect("a translated homography is invertible");
+    let sharp = render(&target.cells, &inv, grown, geometry::RENDER_SUBSAMPLES, 1.0);
+    // Joint lighting refit on the whole region with the phase search's
+    // kernel, then the final estimate.
     progress("lighting refit");
-    let z = blur_valid(&sharp, &first.kernel);
+    let z = blur_valid(&sharp, &phase.kernel);
     let lighting = Lighting::refit((w, h), (rect.x0, rect.y0), &observed, &z, &mask)?;
     let (gmin, _) = lighting.gain_range(target, &hom);
     let lighting = if gmin > 0.0 { lighting } else { lighting0 };
     progress("estimation");
-    let fit = estimate_kernel(&sharp, &normalise(&lighting), &mask, &eo)?;
+    let fit = estimate_kernel_from(
+        &sharp,
+        &normalise(&lighting),
+        &mask,
+        &relative,
+        Some(&phase.kernel),
+    )?;
     progress("model fit");
     let model = fit_model(&fit.kernel)?;
     let k = &fit.kernel;
@@ -215,10 +258,15 @@ pub fn calibrate(
         .filter(|((i, j), _)| *i == 0 || *j == 0 || *i == n - 1 || *j == n - 1)
         .map(|(_, v)| *v)
         .sum();
+    let registration = Registration {
+        homography: hom,
+        ..registration
+    };
     Ok(Calibration {
         kernel: fit.kernel.clone(),
         fiducials,
         registration,
+        phase,
         lighting,
         residual_rms: fit.residual_rms,
         equations: fit.equations,
@@ -228,6 +276,17 @@ pub fn calibrate(
         model,
     })
 }
+
+/// Side, px, of the phase search's subregion: about
+/// [`PHASE_EQUATIONS_PER_UNKNOWN`] equations per kernel element, and at
+/// least 128 px.
+fn phase_region_side(n: usize) -> usize {
+    (((PHASE_EQUATIONS_PER_UNKNOWN as f64).sqrt() * n as f64).ceil() as usize).max(128)
+}
+
+/// Equations per kernel element of the phase search (enough for the fit to
+/// follow the data, not the noise; its residuals only compare phases).
+const PHASE_EQUATIONS_PER_UNKNOWN: usize = 40;
 
 /// The largest axis-aligned rectangle of sensor pixels inside the noise
 /// area's image, `c` px in from its edges (so every equation's support is

@@ -23,9 +23,11 @@ struct Case {
     frame: (usize, usize),
     aberration: Aberration,
     capture: Capture,
+    /// Odd kernel side, px, of the calibration and of the truth.
+    kernel_px: usize,
 }
 
-/// Kernel side used throughout (calibration and truth).
+/// Kernel side for blurs up to `R = 5` px.
 const N: usize = 31;
 
 struct Outcome {
@@ -37,11 +39,12 @@ struct Outcome {
 }
 
 fn run(case: &Case) -> Outcome {
+    let n = case.kernel_px;
     let target = Target::generate(case.cells.0, case.cells.1, 11).unwrap();
     let (w, h) = case.frame;
-    let margin = N / 2;
+    let margin = n / 2;
     let scene = common::render_scene(&target, &case.view, w, h, margin, 0.35);
-    let k_true = case.aberration.kernel(N, (0.0, 0.0));
+    let k_true = case.aberration.kernel(n, (0.0, 0.0));
     let z = common::convolve_valid(&scene, &k_true);
     let stored = common::expose(&z, &case.capture);
     // What the calibration sees: the stored file decoded to linear light.
@@ -54,7 +57,7 @@ fn run(case: &Case) -> Outcome {
     transfer.decode_image(&mut img);
     let shot: Plane = img.into_planes().remove(0);
     let opts = CalibrateOptions {
-        size: N,
+        size: n,
         ..CalibrateOptions::default()
     };
     let cal = calibrate(&shot, &target, &opts, &|_| {}).unwrap();
@@ -63,8 +66,8 @@ fn run(case: &Case) -> Outcome {
     let c_est = common::centroid(&est);
     let c_true = common::centroid(&k_true);
     let start = (c_est.0 - c_true.0, c_est.1 - c_true.1);
-    let (shift, l1_estimate) = common::align(&est, start, |e| case.aberration.kernel(N, e));
-    let truth = case.aberration.kernel(N, shift);
+    let (shift, l1_estimate) = common::align(&est, start, |e| case.aberration.kernel(n, e));
+    let truth = case.aberration.kernel(n, shift);
     // The ideal model kernel (uniform pupil, no softening), given its own
     // best translation against the same truth.
     let ab = case.aberration;
@@ -79,7 +82,7 @@ fn run(case: &Case) -> Outcome {
             &traj,
             -0.5,
             0.5,
-            &Sizing::fixed(N),
+            &Sizing::fixed(n),
             &NumericOptions::default(),
         )
         .unwrap()
@@ -101,7 +104,7 @@ fn run(case: &Case) -> Outcome {
 fn deblur_psnr(o: &Outcome, seed: u64) -> (f64, f64, f64) {
     use ipsf_restore::{DeblurOptions, Kernel, Method, WienerNsr, deblur};
     let (h, w) = (160, 160);
-    let m = N / 2;
+    let m = o.truth.nrows() / 2;
     let sharp = common::leaves(h + 2 * m, w + 2 * m, 400, seed);
     let blurred = common::convolve_valid(&sharp, &o.truth);
     let cap = Capture {
@@ -203,12 +206,12 @@ fn srgb_8bit_two_px_per_cell_rotated_with_perspective() {
                 overexpose: 1.0,
                 seed: 21,
             },
+            kernel_px: N,
         },
     );
 }
 
 #[test]
-#[ignore = "not met yet: L1 0.11 from the truth at 1.5 px per cell (the target is 0.10)"]
 fn srgb_16bit_one_and_a_half_px_per_cell_overexposed() {
     let cells = (200, 150);
     check(
@@ -239,6 +242,45 @@ fn srgb_16bit_one_and_a_half_px_per_cell_overexposed() {
                 overexpose: 1.25,
                 seed: 22,
             },
+            kernel_px: N,
+        },
+    );
+}
+
+/// A large blur: the lens of the 8-bit case with a sweep of `R = 13.5` px,
+/// at 2.7 px per cell, 8-bit sRGB, with a 41 px kernel.
+#[test]
+fn srgb_8bit_large_blur_r13_5_at_2_7_px_per_cell() {
+    let cells = (240, 180);
+    check(
+        "large blur",
+        &Case {
+            cells,
+            view: View {
+                px_per_cell: 2.7,
+                rot_deg: 2.5,
+                centre: (381.7, 290.4),
+                persp: (1.5e-4, -1.0e-4),
+                target_centre: (0.5 * (cells.0 as f64 - 1.0), 0.5 * (cells.1 as f64 - 1.0)),
+            },
+            frame: (770, 590),
+            aberration: Aberration {
+                radius_px: 13.5,
+                focus_offset: 0.3,
+                spherical: 0.8,
+                tilt: (0.35, -0.2),
+                soft_sigma_px: 0.5,
+                decentre_px: (0.6, -0.35),
+            },
+            capture: Capture {
+                full_well_e: 6000.0,
+                read_sigma: 0.002,
+                bits: 8,
+                srgb: true,
+                overexpose: 1.0,
+                seed: 23,
+            },
+            kernel_px: 41,
         },
     );
 }
