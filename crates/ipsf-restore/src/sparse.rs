@@ -82,7 +82,14 @@ pub struct Shrink {
     p: f64,
     t: f64,
     tau: f64,
+    /// `p == 2/3` (to rounding): the quartic form of the root condition.
+    hyper_laplacian: bool,
 }
+
+/// Most Newton iterations on the quartic of the `p = 2/3` case; they stop
+/// earlier once a step is below `1e-7` of the root (the next error is then
+/// about the square of that).
+const QUARTIC_ITERATIONS: usize = 8;
 
 /// Newton iterations for the root (quadratic convergence from `x = |v|`).
 const SHRINK_ITERATIONS: usize = 5;
@@ -103,7 +110,12 @@ impl Shrink {
             let q = 2.0 * t * (1.0 - p);
             q.powf(1.0 / (2.0 - p)) + t * p * q.powf((p - 1.0) / (2.0 - p))
         };
-        Shrink { p, t, tau }
+        Shrink {
+            p,
+            t,
+            tau,
+            hyper_laplacian: (p - 2.0 / 3.0).abs() < 1e-12,
+        }
     }
 
     /// The threshold below which `w = 0`.
@@ -121,16 +133,38 @@ impl Shrink {
         if self.p == 1.0 {
             return v.signum() * (a - self.t);
         }
+        let tp = self.t * self.p;
+        if self.hyper_laplacian {
+            // p = 2/3: with x = u^3 the root condition is the quartic
+            // g(u) = u^4 - |v| u + t p = 0 (Krishnan and Fergus 2009's
+            // analytic case). Newton from u = |v|^(1/3), where g = t p > 0 and
+            // g is convex, falls monotonically to the largest root; one cube
+            // root per value instead of one per iteration.
+            let mut u = a.cbrt();
+            for _ in 0..QUARTIC_ITERATIONS {
+                let u3 = u * u * u;
+                let g = u3 * u - a * u + tp;
+                let dg = 4.0 * u3 - a;
+                if dg <= 0.0 {
+                    break;
+                }
+                let step = g / dg;
+                u -= step;
+                // Quadratic convergence: after a step this small the error
+                // left is far below f64 rounding of the result.
+                if step <= 1e-7 * u {
+                    break;
+                }
+            }
+            return v.signum() * u * u * u;
+        }
         // Newton on phi(x) = x - |v| + t p x^(p-1) from x = |v|: phi is convex
         // and positive there, so the iterates fall monotonically to the
         // largest root, the minimiser.
-        let tp = self.t * self.p;
         let q = tp * (1.0 - self.p);
         let mut x = a;
         for _ in 0..SHRINK_ITERATIONS {
-            let xp1 = if (self.p - 2.0 / 3.0).abs() < 1e-12 {
-                1.0 / x.cbrt()
-            } else if self.p == 0.5 {
+            let xp1 = if self.p == 0.5 {
                 1.0 / x.sqrt()
             } else {
                 x.powf(self.p - 1.0)
@@ -234,6 +268,36 @@ mod tests {
                         "p={p} t={t} v={v}: {got} vs {want}"
                     );
                 }
+            }
+        }
+    }
+
+    /// The quartic form of `p = 2/3` against the general Newton iteration
+    /// on `x - |v| + t p x^(p-1)` (run here in `powf` form to convergence).
+    #[test]
+    fn hyper_laplacian_quartic_matches_the_general_root() {
+        for &t in &[1.0 / 256.0, 1.0 / 22.6, 1.0 / 2.83, 1.0] {
+            let s = Shrink::new(2.0 / 3.0, t);
+            for k in 0..2000 {
+                let v = -1.5 + 3.0 * k as f64 / 1999.0;
+                let got = s.apply(v);
+                let a = v.abs();
+                let want = if a <= s.threshold() {
+                    0.0
+                } else {
+                    let (tp, p) = (t * 2.0 / 3.0, 2.0 / 3.0);
+                    let mut x = a;
+                    for _ in 0..100 {
+                        let phi = x - a + tp * x.powf(p - 1.0);
+                        let dphi = 1.0 - tp * (1.0 - p) * x.powf(p - 2.0);
+                        x -= phi / dphi;
+                    }
+                    v.signum() * x
+                };
+                assert!(
+                    (got - want).abs() <= 1e-9 * (1.0 + want.abs()),
+                    "t={t} v={v}: {got} vs {want}"
+                );
             }
         }
     }
