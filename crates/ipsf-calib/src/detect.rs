@@ -1,20 +1,22 @@
 //! Stage 1, detection: find the four fiducial discs of the target in a shot.
 //!
-//! The shot (linear values) is thresholded at 35 % of the way from its dark
-//! level (2nd percentile) to its bright level (98th percentile), a level
-//! that the black discs stay below and the white paper above under smooth
-//! uneven lighting. Dark 4-connected components are measured by their
+//! The shot (linear values), smoothed by a 3 x 3 binomial filter so that
+//! single noisy pixels do not fray the outlines, is thresholded at 35 % of
+//! the way from its dark level (2nd percentile) to its bright level (98th
+//! percentile), a level that the black discs stay below and the white paper
+//! above under smooth uneven lighting. Dark 4-connected components are measured by their
 //! moments; a component is disc-like when its area matches the disc of its
 //! second moments (`area = 4 pi sqrt(det C)` for a uniform disc) within
 //! 15 %, it fills `pi/4` of its bounding box within 0.12 and the box is
 //! nearly square. Of the disc-like components, the four largest that form a
 //! quadrilateral of the layout's shape, each of the size the layout gives
 //! at that scale, and through which the layout's flat patches fall where
-//! the shot has their levels (at least 85 % of them), are the fiducials; their centroids are the projected disc
-//! centres (exact for an affine view and a centrosymmetric blur, and good
+//! the shot has their levels (at least 85 % of them), are the fiducials;
+//! their centroids are the projected disc centres (exact for an affine view and a centrosymmetric blur, and good
 //! to a fraction of a pixel for mild perspective; registration refines).
 
 use ipsf_core::Plane;
+use rayon::prelude::*;
 
 use crate::CalibError;
 use crate::target::Layout;
@@ -65,7 +67,8 @@ pub fn detect_fiducials(shot: &Plane, layout: &Layout) -> Result<Fiducials, Cali
         return Err(not_found(0, 0, "the shot has almost no contrast"));
     }
     let thr = (lo + THRESHOLD_FRACTION * (hi - lo)) as f32;
-    let dark: Vec<bool> = shot.iter().map(|&v| v < thr).collect();
+    let smooth = binomial_3x3(shot);
+    let dark: Vec<bool> = smooth.iter().map(|&v| v < thr).collect();
     let blobs = components(&dark, w, h);
     let dark_blobs = blobs.len();
     let discs: Vec<Blob> = blobs.into_iter().filter_map(|b| b.disc()).collect();
@@ -151,6 +154,35 @@ fn patch_agreement(shot: &Plane, layout: &Layout, q: &[Blob; 4], thr: f32) -> Op
         }
     }
     Some(agree as f64 / layout.patches.len().max(1) as f64)
+}
+
+/// The plane filtered by the 3 x 3 binomial kernel `[1 2 1]^T [1 2 1] / 16`
+/// (edges replicated): it divides the standard deviation of pixel-wise
+/// independent noise by 8/3, so that the thresholded outlines of the
+/// fiducials are not frayed by single noisy pixels, and moves a blurred
+/// disc's outline by much less than a pixel.
+fn binomial_3x3(shot: &Plane) -> Vec<f32> {
+    let (h, w) = shot.dim();
+    let pass = |src: &[f32], horizontal: bool| -> Vec<f32> {
+        let mut out = vec![0.0f32; w * h];
+        out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+            for (x, o) in row.iter_mut().enumerate() {
+                let at = |dx: isize, dy: isize| {
+                    let xx = (x as isize + dx).clamp(0, w as isize - 1) as usize;
+                    let yy = (y as isize + dy).clamp(0, h as isize - 1) as usize;
+                    src[yy * w + xx]
+                };
+                *o = if horizontal {
+                    0.25 * (at(-1, 0) + 2.0 * at(0, 0) + at(1, 0))
+                } else {
+                    0.25 * (at(0, -1) + 2.0 * at(0, 0) + at(0, 1))
+                };
+            }
+        });
+        out
+    };
+    let flat: Vec<f32> = shot.iter().copied().collect();
+    pass(&pass(&flat, true), false)
 }
 
 /// The 2nd and 98th percentiles of a plane, from a sample of at most

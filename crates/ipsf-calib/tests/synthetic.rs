@@ -11,7 +11,7 @@
 mod common;
 
 use common::{Aberration, Capture, View};
-use ipsf_calib::{CalibrateOptions, Target, calibrate};
+use ipsf_calib::{CalibError, CalibrateOptions, Target, calibrate};
 use ipsf_core::{Image, Plane, Transfer};
 use ipsf_psf::{FnTrajectory, NumericOptions, Sizing, ipsf_numeric};
 use ndarray::{Array2, s};
@@ -283,4 +283,60 @@ fn srgb_8bit_large_blur_r13_5_at_2_7_px_per_cell() {
             kernel_px: 41,
         },
     );
+}
+
+/// A target covering a quarter of the frame (the shot of the command-line
+/// test: 150 x 112 cells at 2 px per cell in a 600 x 450 frame, grey
+/// surround) gets the coverage error, not "target not found".
+#[test]
+fn a_target_covering_a_quarter_of_the_frame_gets_the_coverage_error() {
+    let target = Target::generate(150, 112, 9).unwrap();
+    let (w, h) = (600, 450);
+    let view = View {
+        px_per_cell: 2.0,
+        rot_deg: 2.0,
+        centre: (0.5 * w as f64 + 0.3, 0.5 * h as f64 - 0.2),
+        persp: (1e-4, -1e-4),
+        target_centre: (74.5, 55.5),
+    };
+    let n = 25;
+    let aberration = Aberration {
+        radius_px: 4.5,
+        focus_offset: 0.25,
+        spherical: 0.7,
+        tilt: (0.3, -0.2),
+        soft_sigma_px: 0.5,
+        decentre_px: (0.4, -0.3),
+    };
+    let scene = common::render_scene(&target, &view, w, h, n / 2, 0.6);
+    let z = common::convolve_valid(&scene, &aberration.kernel(n, (0.0, 0.0)));
+    let cap = Capture {
+        full_well_e: 8000.0,
+        read_sigma: 0.002,
+        bits: 8,
+        srgb: true,
+        overexpose: 1.0,
+        seed: 3,
+    };
+    let mut img = Image::gray(common::expose(&z, &cap));
+    Transfer::Srgb.decode_image(&mut img);
+    let shot: Plane = img.into_planes().remove(0);
+    let opts = CalibrateOptions {
+        size: n,
+        ..CalibrateOptions::default()
+    };
+    let err = calibrate(&shot, &target, &opts, &|_| {}).unwrap_err();
+    // The target's outline, 300 x 224 px, over the frame.
+    let expected = 300.0 * 224.0 / (600.0 * 450.0);
+    match &err {
+        CalibError::Coverage { fraction } => {
+            assert!(
+                (fraction - expected).abs() < 0.01,
+                "{fraction} vs {expected}"
+            )
+        }
+        e => panic!("not the coverage error: {e}"),
+    }
+    let msg = err.to_string();
+    assert!(msg.contains("of the frame") && !msg.contains('\n'), "{msg}");
 }
