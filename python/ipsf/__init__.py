@@ -369,6 +369,7 @@ def deblur(
     noise_sigma: Optional[float] = None,
     iterations: Optional[int] = None,
     boundary: Optional[str] = None,
+    noise_weights: bool = False,
     return_report: bool = False,
 ):
     """Deblurs a photograph (``ipsf deblur``): the same pipeline, the same numbers.
@@ -403,6 +404,10 @@ def deblur(
     the linear [0, 1] scale (fitted per channel, Poisson-Gaussian, when
     neither is given); ``iterations`` is Richardson-Lucy's count (default
     30); ``boundary`` is ``"reflect"`` (default) or ``"circular"``.
+    ``noise_weights=True`` (with the noise fitted, sparse-prior methods)
+    weights each pixel's data by its own fitted noise level instead of one
+    RMS sigma per channel (``--noise-weights``: a little better on shot
+    noise, about five times slower).
 
     Returns an array of the input's shape (float64 for a float64 array,
     else float32); with ``return_report=True``, ``(array, report)`` where
@@ -417,8 +422,9 @@ def deblur(
             k_path = os.fspath(kernel)
         else:
             k_arr = _float_kernel(kernel)
-    if not isinstance(return_report, (bool, np.bool_)):
-        raise TypeError(f"return_report: expected a bool, got {type(return_report).__name__}")
+    for name, flag in (("return_report", return_report), ("noise_weights", noise_weights)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise TypeError(f"{name}: expected a bool, got {type(flag).__name__}")
     out, report, lines = _native.deblur(
         img, k_arr, k_path,
         _real("radius", radius), _real("mu", mu), _real("angle", angle),
@@ -427,7 +433,7 @@ def deblur(
         _text("transfer", transfer), _text("out_transfer", out_transfer),
         _saturation(saturation), _text("method", method), _real("nsr", nsr),
         _real("noise_sigma", noise_sigma), _integer("iterations", iterations),
-        _text("boundary", boundary))
+        _text("boundary", boundary), bool(noise_weights))
     _warn_lines(lines)
     if isinstance(img, np.ndarray) and img.dtype.itemsize == 8:
         out = out.astype(np.float64)

@@ -58,6 +58,7 @@ def deblur(
     noise_sigma: Optional[float] = None,
     iterations: Optional[int] = None,
     boundary: Optional[str] = None,
+    noise_weights: bool = False,
     return_report: Literal[False] = False,
 ) -> np.ndarray: ...
 @overload
@@ -80,6 +81,7 @@ def deblur(
     noise_sigma: Optional[float] = None,
     iterations: Optional[int] = None,
     boundary: Optional[str] = None,
+    noise_weights: bool = False,
     return_report: Literal[True],
 ) -> Tuple[np.ndarray, dict[str, Any]]: ...
 def read_image(path: PathLike, transfer: str = "linear") -> npt.NDArray[np.float32]: ...

@@ -53,6 +53,7 @@ def _cli_deblur(cli, tmp_path, src, *flags, out="cli.npy"):
         (dict(saturation=0.9, out_transfer="linear"), ["--saturation", "0.9", "--out-transfer", "linear"]),
         (dict(saturation="none", method="tv", noise_sigma=0.01),
          ["--saturation", "none", "--method", "tv", "--noise-sigma", "0.01"]),
+        (dict(noise_weights=True), ["--noise-weights"]),
     ],
 )
 def test_deblur_radius_path_and_array_equal_cli(cli, tmp_path, photo, kw, flags):
@@ -335,7 +336,7 @@ _OK = np.full((32, 32), 0.5, np.float32)
 @pytest.mark.parametrize(
     "args,kw,exc,match",
     [
-        ((_OK,), {}, ValueError, "exactly one kernel source.*none"),
+        ((_OK,), {}, ValueError, "exactly one of kernel, radius or camera.*none"),
         ((_OK, np.ones((1, 1))), dict(radius=3), ValueError, "kernel and radius"),
         ((_OK,), dict(radius=3, camera=ROOT_CAMERA), ValueError, "radius and camera"),
         ((_OK, np.ones((1, 1))), dict(mu=0.5), ValueError, "mu: applies with radius only"),

@@ -19,8 +19,9 @@ use std::path::PathBuf;
 use anyhow::Context;
 use ipsf::core::io::{ImageFormat, WriteOptions, ensure_distinct, read_kernel, write_image};
 use ipsf::core::{Limits, Transfer};
-use ipsf::pipeline::{Crop, DeblurRequest, KernelSource, Photo, Saturation, deblur_photo};
-use ipsf::psf::LinearMotion;
+use ipsf::pipeline::{
+    DeblurRequest, KernelParams, KernelSource, KernelSpec, Photo, Saturation, deblur_photo,
+};
 use ipsf::restore::{Boundary, Method, MethodKind};
 
 /// Arguments of `ipsf deblur`.
@@ -111,103 +112,82 @@ pub struct Args {
     pub out: PathBuf,
 }
 
-/// The one kernel source the flags name.
+/// The one kernel source the flags name ([`KernelParams::check`]), with
+/// its file read.
 fn kernel_source(a: &Args, limits: &Limits) -> anyhow::Result<KernelSource> {
-    let given: Vec<&str> = [
-        ("--kernel", a.kernel.is_some()),
-        ("--radius", a.radius.is_some()),
-        ("--camera", a.camera.is_some()),
-    ]
-    .iter()
-    .filter(|(_, s)| *s)
-    .map(|(f, _)| *f)
-    .collect();
-    if given.len() != 1 {
-        crate::usage!(
-            "give exactly one kernel source: --kernel K.npy, --radius R or --camera CAMERA.toml (got {})",
-            if given.is_empty() {
-                "none".to_string()
-            } else {
-                given.join(" and ")
-            }
-        );
-    }
-    let ipsf_flags = [
-        ("--focus-offset", a.focus_offset.is_some()),
-        ("--mu", a.mu.is_some()),
-        ("--angle", a.angle.is_some()),
-    ];
-    let camera_flags = [
-        ("--depth-mm", a.depth_mm.is_some()),
-        ("--camera-crop", a.camera_crop.is_some()),
-    ];
-    if a.radius.is_none() {
-        if let Some((f, _)) = ipsf_flags.iter().find(|(_, s)| *s) {
-            crate::usage!("{f} applies with --radius only");
-        }
-    }
-    if a.camera.is_none() {
-        if let Some((f, _)) = camera_flags.iter().find(|(_, s)| *s) {
-            crate::usage!("{f} applies with --camera only");
-        }
-    }
-    if let Some(path) = &a.kernel {
-        ensure_distinct(path, &a.out)?;
-        return Ok(KernelSource::Array {
-            kernel: read_kernel(path, limits)?,
-            name: path.display().to_string(),
-        });
-    }
-    if let Some(r) = a.radius {
-        let finite = |name: &str, v: f64| -> anyhow::Result<f64> {
-            if !v.is_finite() {
-                crate::usage!("--{name} must be a finite number, got {v}");
-            }
-            Ok(v)
-        };
-        let r = finite("radius", r)?;
-        if r <= 0.0 {
-            crate::usage!("--radius must be > 0 px, got {r}");
-        }
-        let mu = finite("mu", a.mu.unwrap_or(0.0))?;
-        if mu < 0.0 {
-            crate::usage!("--mu must be >= 0 (reverse the motion with --angle), got {mu}");
-        }
-        if a.angle.is_some() && a.mu.is_none() {
-            crate::usage!("--angle needs --mu (the direction of a motion)");
-        }
-        let f = finite("focus-offset", a.focus_offset.unwrap_or(0.0))?;
-        if !(-1.0..=1.0).contains(&f) {
-            crate::usage!("--focus-offset must be in [-1, 1], got {f}");
-        }
-        return Ok(KernelSource::Ipsf(LinearMotion {
-            radius_px: r,
-            mu,
-            angle_deg: finite("angle", a.angle.unwrap_or(0.0))?,
-            focus_offset: f,
-        }));
-    }
-    let path = a.camera.as_ref().expect("one source is given");
-    ensure_distinct(path, &a.out)?;
-    let depth_mm = match a.depth_mm {
-        Some(d) if !(d.is_finite() && d > 0.0) => {
-            crate::usage!("--depth-mm must be a finite distance > 0 mm, got {d}")
-        }
-        d => d,
+    let params = KernelParams {
+        kernel_file: a.kernel.clone(),
+        radius: a.radius,
+        mu: a.mu,
+        angle: a.angle,
+        focus_offset: a.focus_offset,
+        camera: a.camera.clone(),
+        depth_mm: a.depth_mm,
+        camera_crop: a.camera_crop.clone(),
+        ..KernelParams::default()
     };
-    let crop = match &a.camera_crop {
-        None => None,
-        Some(s) => match s.parse::<Crop>() {
-            Ok(c) => Some(c),
-            Err(e) => crate::usage!("--camera-crop: {e}"),
+    let spec = match params.check() {
+        Ok(s) => s,
+        Err(e) => return Err(flag_names(e)),
+    };
+    Ok(match spec {
+        KernelSpec::File(path) => {
+            ensure_distinct(&path, &a.out)?;
+            KernelSource::Array {
+                kernel: read_kernel(&path, limits)?,
+                name: path.display().to_string(),
+            }
+        }
+        KernelSpec::Array(kernel) => KernelSource::Array {
+            kernel,
+            name: "kernel".into(),
         },
-    };
-    let camera = ipsf::optics::Camera::from_file(path)?;
-    Ok(KernelSource::Camera {
-        camera: Box::new(camera),
-        depth_mm,
-        crop,
+        KernelSpec::Ipsf(m) => KernelSource::Ipsf(m),
+        KernelSpec::Camera {
+            path,
+            depth_mm,
+            crop,
+        } => {
+            ensure_distinct(&path, &a.out)?;
+            KernelSource::Camera {
+                camera: Box::new(ipsf::optics::Camera::from_file(&path)?),
+                depth_mm,
+                crop,
+            }
+        }
     })
+}
+
+/// A parameter error of the library as a usage error naming the flag
+/// (`focus_offset` -> `--focus-offset`; words that name other parameters
+/// are spelled as flags too).
+fn flag_names(e: ipsf::core::Error) -> anyhow::Error {
+    match e {
+        ipsf::core::Error::Invalid { what, message } => {
+            let mut message = message;
+            for p in [
+                "focus_offset",
+                "camera_crop",
+                "depth_mm",
+                "noise_sigma",
+                "kernel",
+                "radius",
+                "camera",
+                "angle",
+                "mu",
+                "nsr",
+            ] {
+                message = message.replace(&format!(" {p}"), &format!(" --{}", p.replace('_', "-")));
+            }
+            let text = if message.starts_with("give ") {
+                message
+            } else {
+                format!("--{} {message}", what.replace('_', "-"))
+            };
+            anyhow::Error::new(crate::cmd::UsageError(text))
+        }
+        other => other.into(),
+    }
 }
 
 fn transfer_flag(name: &str, v: &Option<String>) -> anyhow::Result<Option<Transfer>> {
@@ -231,12 +211,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "--noise-weights weights by the fitted noise; it does not apply with --noise-sigma"
         );
     }
-    let method = match Method::from_flags(args.method, args.nsr, args.noise_sigma, args.iterations)
-    {
-        Ok(m) => m,
-        Err(ipsf::core::Error::Invalid { what, message }) => crate::usage!("--{what} {message}"),
-        Err(e) => return Err(e.into()),
-    };
+    let method = Method::from_flags(args.method, args.nsr, args.noise_sigma, args.iterations)
+        .map_err(flag_names)?;
     let transfer = transfer_flag("transfer", &args.transfer)?.unwrap_or_default();
     let out_transfer = transfer_flag("out-transfer", &args.out_transfer)?;
     let saturation = match &args.saturation {

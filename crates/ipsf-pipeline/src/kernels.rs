@@ -378,3 +378,167 @@ pub fn camera_kernel_field(
         .collect::<Result<Vec<_>>>()?;
     Ok((KernelField::new(frame, grid, kernels)?, motions))
 }
+
+/// The kernel-source parameters as a front end receives them (the command
+/// line's flags, the Python keywords), before anything is read.
+/// [`KernelParams::check`] validates them once for both front ends; its
+/// errors name the parameter in snake case (`focus_offset`,
+/// `camera_crop`), for the front end to spell as its flag or keyword.
+#[derive(Clone, Debug, Default)]
+pub struct KernelParams {
+    /// A kernel file (`--kernel K.npy`).
+    pub kernel_file: Option<std::path::PathBuf>,
+    /// A kernel array given in memory (Python).
+    pub kernel_array: Option<Array2<f64>>,
+    /// The closed-form IPSF's radius `R`, px.
+    pub radius: Option<f64>,
+    /// With `radius`: the speed ratio (default 0).
+    pub mu: Option<f64>,
+    /// With `radius` and `mu`: the direction of motion, degrees.
+    pub angle: Option<f64>,
+    /// With `radius`: the focus offset in `[-1, 1]` (default 0).
+    pub focus_offset: Option<f64>,
+    /// A camera file.
+    pub camera: Option<std::path::PathBuf>,
+    /// With `camera`: the depth, mm.
+    pub depth_mm: Option<f64>,
+    /// With `camera`: the sensor region, `X,Y,W,H`.
+    pub camera_crop: Option<String>,
+}
+
+/// A kernel source whose parameters are valid, files not read yet.
+#[derive(Clone, Debug)]
+pub enum KernelSpec {
+    /// Read this kernel file.
+    File(std::path::PathBuf),
+    /// This kernel array.
+    Array(Array2<f64>),
+    /// The closed-form IPSF of this motion.
+    Ipsf(LinearMotion),
+    /// The kernels of this camera file.
+    Camera {
+        /// The camera file.
+        path: std::path::PathBuf,
+        /// Depth, mm.
+        depth_mm: Option<f64>,
+        /// Sensor region.
+        crop: Option<Crop>,
+    },
+}
+
+impl KernelParams {
+    /// Checks that exactly one source is given, that the parameters of the
+    /// other sources are absent, and every value.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming the parameter.
+    pub fn check(self) -> Result<KernelSpec> {
+        let bad = |what: &str, m: String| Err(Error::invalid(what, m));
+        let given: Vec<&str> = [
+            (
+                "kernel",
+                self.kernel_file.is_some() || self.kernel_array.is_some(),
+            ),
+            ("radius", self.radius.is_some()),
+            ("camera", self.camera.is_some()),
+        ]
+        .iter()
+        .filter(|(_, s)| *s)
+        .map(|(f, _)| *f)
+        .collect();
+        if given.len() != 1 {
+            let got = if given.is_empty() {
+                "none".to_string()
+            } else {
+                given.join(" and ")
+            };
+            return bad(
+                "kernel",
+                format!("give exactly one of kernel, radius or camera (got {got})"),
+            );
+        }
+        let with_radius = [
+            ("focus_offset", self.focus_offset.is_some()),
+            ("mu", self.mu.is_some()),
+            ("angle", self.angle.is_some()),
+        ];
+        let with_camera = [
+            ("depth_mm", self.depth_mm.is_some()),
+            ("camera_crop", self.camera_crop.is_some()),
+        ];
+        if self.radius.is_none() {
+            if let Some((f, _)) = with_radius.iter().find(|(_, s)| *s) {
+                return bad(f, "applies with radius only".into());
+            }
+        }
+        if self.camera.is_none() {
+            if let Some((f, _)) = with_camera.iter().find(|(_, s)| *s) {
+                return bad(f, "applies with camera only".into());
+            }
+        }
+        if let Some(k) = self.kernel_array {
+            return Ok(KernelSpec::Array(k));
+        }
+        if let Some(p) = self.kernel_file {
+            return Ok(KernelSpec::File(p));
+        }
+        let finite = |what: &str, v: f64| {
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(Error::invalid(
+                    what,
+                    format!("must be a finite number, got {v}"),
+                ))
+            }
+        };
+        if let Some(r) = self.radius {
+            let r = finite("radius", r)?;
+            if r <= 0.0 {
+                return bad("radius", format!("must be > 0 px, got {r}"));
+            }
+            let mu = finite("mu", self.mu.unwrap_or(0.0))?;
+            if mu < 0.0 {
+                return bad(
+                    "mu",
+                    format!("must be >= 0 (reverse the motion with angle), got {mu}"),
+                );
+            }
+            if self.angle.is_some() && self.mu.is_none() {
+                return bad("angle", "needs mu (the direction of a motion)".into());
+            }
+            let f = finite("focus_offset", self.focus_offset.unwrap_or(0.0))?;
+            if !(-1.0..=1.0).contains(&f) {
+                return bad("focus_offset", format!("must be in [-1, 1], got {f}"));
+            }
+            return Ok(KernelSpec::Ipsf(LinearMotion {
+                radius_px: r,
+                mu,
+                angle_deg: finite("angle", self.angle.unwrap_or(0.0))?,
+                focus_offset: f,
+            }));
+        }
+        let path = self.camera.expect("one source is given");
+        let depth_mm = match self.depth_mm {
+            Some(d) if !(d.is_finite() && d > 0.0) => {
+                return bad(
+                    "depth_mm",
+                    format!("must be a finite distance > 0 mm, got {d}"),
+                );
+            }
+            d => d,
+        };
+        let crop = match &self.camera_crop {
+            None => None,
+            Some(s) => Some(
+                s.parse::<Crop>()
+                    .map_err(|e| Error::invalid("camera_crop", e))?,
+            ),
+        };
+        Ok(KernelSpec::Camera {
+            path,
+            depth_mm,
+            crop,
+        })
+    }
+}

@@ -36,5 +36,7 @@ pub mod noise;
 
 pub use deblur::{DeblurReport, DeblurRequest, deblur_photo};
 pub use input::{Photo, Saturation};
-pub use kernels::{Crop, KernelSource, KernelSummary, Kernels, camera_kernel_field};
+pub use kernels::{
+    Crop, KernelParams, KernelSource, KernelSpec, KernelSummary, Kernels, camera_kernel_field,
+};
 pub use noise::ChannelNoise;

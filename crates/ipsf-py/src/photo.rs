@@ -15,8 +15,9 @@ use std::path::PathBuf;
 use ipsf_calib::{CalibError, CalibrateOptions, Calibration, Target};
 use ipsf_core::io::{WriteOptions, read_image, read_kernel};
 use ipsf_core::{Error, Image, Limits, Plane, Transfer};
-use ipsf_pipeline::{Crop, DeblurRequest, KernelSource, Photo, Saturation, deblur_photo};
-use ipsf_psf::LinearMotion;
+use ipsf_pipeline::{
+    DeblurRequest, KernelParams, KernelSource, KernelSpec, Photo, Saturation, deblur_photo,
+};
 use ipsf_restore::{Boundary, Kernel, Method, MethodKind};
 use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyReadonlyArray2};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -70,151 +71,6 @@ fn transfer_of(name: &str, s: &str) -> ipsf_core::Result<Transfer> {
     })
 }
 
-/// Where the kernel comes from, as given (files are read inside [`run`],
-/// without the GIL).
-enum SourceSpec {
-    Array(ndarray::Array2<f64>),
-    File(PathBuf),
-    Ipsf(LinearMotion),
-    Camera {
-        path: PathBuf,
-        depth_mm: Option<f64>,
-        crop: Option<Crop>,
-    },
-}
-
-/// The kernel-source parameters of [`deblur`], checked as `ipsf deblur`
-/// checks its flags.
-struct SourceArgs {
-    kernel: Option<ndarray::Array2<f64>>,
-    kernel_path: Option<PathBuf>,
-    radius: Option<f64>,
-    mu: Option<f64>,
-    angle: Option<f64>,
-    focus_offset: Option<f64>,
-    camera: Option<PathBuf>,
-    depth_mm: Option<f64>,
-    camera_crop: Option<String>,
-}
-
-impl SourceArgs {
-    fn spec(self) -> ipsf_core::Result<SourceSpec> {
-        let given: Vec<&str> = [
-            (
-                "kernel",
-                self.kernel.is_some() || self.kernel_path.is_some(),
-            ),
-            ("radius", self.radius.is_some()),
-            ("camera", self.camera.is_some()),
-        ]
-        .iter()
-        .filter(|(_, s)| *s)
-        .map(|(f, _)| *f)
-        .collect();
-        if given.len() != 1 {
-            return Err(Error::invalid(
-                "kernel",
-                format!(
-                    "give exactly one kernel source: kernel (an array or a .npy path), radius or camera (got {})",
-                    if given.is_empty() {
-                        "none".to_string()
-                    } else {
-                        given.join(" and ")
-                    }
-                ),
-            ));
-        }
-        let ipsf_params = [
-            ("focus_offset", self.focus_offset.is_some()),
-            ("mu", self.mu.is_some()),
-            ("angle", self.angle.is_some()),
-        ];
-        let camera_params = [
-            ("depth_mm", self.depth_mm.is_some()),
-            ("camera_crop", self.camera_crop.is_some()),
-        ];
-        if self.radius.is_none() {
-            if let Some((f, _)) = ipsf_params.iter().find(|(_, s)| *s) {
-                return Err(Error::invalid(*f, "applies with radius only"));
-            }
-        }
-        if self.camera.is_none() {
-            if let Some((f, _)) = camera_params.iter().find(|(_, s)| *s) {
-                return Err(Error::invalid(*f, "applies with camera only"));
-            }
-        }
-        if let Some(k) = self.kernel {
-            return Ok(SourceSpec::Array(k));
-        }
-        if let Some(p) = self.kernel_path {
-            return Ok(SourceSpec::File(p));
-        }
-        if let Some(r) = self.radius {
-            let finite = |name: &str, v: f64| -> ipsf_core::Result<f64> {
-                if !v.is_finite() {
-                    return Err(Error::invalid(
-                        name,
-                        format!("must be a finite number, got {v}"),
-                    ));
-                }
-                Ok(v)
-            };
-            let r = finite("radius", r)?;
-            if r <= 0.0 {
-                return Err(Error::invalid("radius", format!("must be > 0 px, got {r}")));
-            }
-            let mu = finite("mu", self.mu.unwrap_or(0.0))?;
-            if mu < 0.0 {
-                return Err(Error::invalid(
-                    "mu",
-                    format!("must be >= 0 (reverse the motion with angle), got {mu}"),
-                ));
-            }
-            if self.angle.is_some() && self.mu.is_none() {
-                return Err(Error::invalid(
-                    "angle",
-                    "needs mu (the direction of a motion)",
-                ));
-            }
-            let f = finite("focus_offset", self.focus_offset.unwrap_or(0.0))?;
-            if !(-1.0..=1.0).contains(&f) {
-                return Err(Error::invalid(
-                    "focus_offset",
-                    format!("must be in [-1, 1], got {f}"),
-                ));
-            }
-            return Ok(SourceSpec::Ipsf(LinearMotion {
-                radius_px: r,
-                mu,
-                angle_deg: finite("angle", self.angle.unwrap_or(0.0))?,
-                focus_offset: f,
-            }));
-        }
-        let path = self.camera.expect("one source is given");
-        let depth_mm = match self.depth_mm {
-            Some(d) if !(d.is_finite() && d > 0.0) => {
-                return Err(Error::invalid(
-                    "depth_mm",
-                    format!("must be a finite distance > 0 mm, got {d}"),
-                ));
-            }
-            d => d,
-        };
-        let crop = match &self.camera_crop {
-            None => None,
-            Some(s) => Some(
-                s.parse::<Crop>()
-                    .map_err(|e| Error::invalid("camera_crop", e))?,
-            ),
-        };
-        Ok(SourceSpec::Camera {
-            path,
-            depth_mm,
-            crop,
-        })
-    }
-}
-
 /// A kernel array from Python, checked as the pipeline will use it but
 /// with the errors of a bad argument (`ValueError`; the pipeline reports a
 /// kernel that cannot be normalised as bad file data).
@@ -241,7 +97,8 @@ type Deblurred<'py> = (Bound<'py, PyArrayDyn<f32>>, String, Vec<String>);
 #[pyo3(signature = (
     image, kernel=None, kernel_path=None, radius=None, mu=None, angle=None, focus_offset=None,
     camera=None, depth_mm=None, camera_crop=None, transfer="linear", out_transfer=None,
-    saturation=None, method=None, nsr=None, noise_sigma=None, iterations=None, boundary=None
+    saturation=None, method=None, nsr=None, noise_sigma=None, iterations=None, boundary=None,
+    noise_weights=false
 ))]
 #[allow(clippy::too_many_arguments)]
 fn deblur<'py>(
@@ -264,6 +121,7 @@ fn deblur<'py>(
     noise_sigma: Option<f64>,
     iterations: Option<i64>,
     boundary: Option<&str>,
+    noise_weights: bool,
 ) -> PyResult<Deblurred<'py>> {
     let image = ImageArg::extract(image, "image")?;
     // Every parameter first: nothing is copied for a call that fails here.
@@ -277,6 +135,11 @@ fn deblur<'py>(
         .transpose()
         .map_err(|e| parse_err("boundary", e))?
         .unwrap_or_default();
+    if noise_weights && noise_sigma.is_some() {
+        return Err(PyValueError::new_err(
+            "noise_weights: weights by the fitted noise; it does not apply with noise_sigma",
+        ));
+    }
     let method =
         Method::from_flags(kind, nsr, noise_sigma, iterations).map_err(|e| to_py(py_names(e)))?;
     let transfer = transfer_of("transfer", transfer).map_err(to_py)?;
@@ -290,9 +153,9 @@ fn deblur<'py>(
             .parse::<Saturation>()
             .map_err(|e| parse_err("saturation", e))?,
     };
-    let spec = SourceArgs {
-        kernel: kernel.map(|k| k.as_array().to_owned()),
-        kernel_path,
+    let spec = KernelParams {
+        kernel_array: kernel.map(|k| k.as_array().to_owned()),
+        kernel_file: kernel_path,
         radius,
         mu,
         angle,
@@ -301,7 +164,7 @@ fn deblur<'py>(
         depth_mm,
         camera_crop,
     }
-    .spec()
+    .check()
     .map_err(to_py)?;
     let stored = match &image {
         ImageArg::Array(a) => Some(a.image("image").map_err(to_py)?),
@@ -316,8 +179,8 @@ fn deblur<'py>(
         // The kernel source first, as the command line: a bad kernel or
         // camera file fails before a large photograph is read.
         let (source, array_kernel) = match spec {
-            SourceSpec::Array(k) => (None, Some(k)),
-            SourceSpec::File(p) => {
+            KernelSpec::Array(k) => (None, Some(k)),
+            KernelSpec::File(p) => {
                 not_a_folder(&p)?;
                 let kernel = read_kernel(&p, &limits)?;
                 (
@@ -328,8 +191,8 @@ fn deblur<'py>(
                     None,
                 )
             }
-            SourceSpec::Ipsf(m) => (Some(KernelSource::Ipsf(m)), None),
-            SourceSpec::Camera {
+            KernelSpec::Ipsf(m) => (Some(KernelSource::Ipsf(m)), None),
+            KernelSpec::Camera {
                 path,
                 depth_mm,
                 crop,
@@ -371,6 +234,7 @@ fn deblur<'py>(
         req.method = method;
         req.boundary = boundary;
         req.out_transfer = out_transfer;
+        req.noise_weights = noise_weights;
         let (out, report) = deblur_photo(&photo, &req, &|_, _| {}).map_err(py_names)?;
         let json =
             serde_json::to_string(&report).map_err(|e| Error::invalid("report", e.to_string()))?;

@@ -137,7 +137,7 @@ impl Method {
     /// Checks the parameter values (the combinations are valid by type).
     ///
     /// # Errors
-    /// [`Error::Invalid`] naming `nsr`, `noise-sigma` or `iterations`.
+    /// [`Error::Invalid`] naming `nsr`, `noise_sigma` or `iterations`.
     pub fn validate(&self) -> Result<()> {
         match (*self, self.noise()) {
             (
@@ -150,7 +150,7 @@ impl Method {
                 format!("must be finite and >= 0, got {c}"),
             )),
             (_, Some(Noise::Sigma(s))) if !(s.is_finite() && s >= 0.0) => Err(Error::invalid(
-                "noise-sigma",
+                "noise_sigma",
                 format!("must be finite and >= 0, got {s}"),
             )),
             (Method::RichardsonLucy { iterations: 0 }, _) => {
@@ -226,7 +226,7 @@ impl Method {
     ///   [`DEFAULT_RL_ITERATIONS`]).
     ///
     /// # Errors
-    /// [`Error::Invalid`] naming `nsr`, `noise-sigma` or `iterations` for a
+    /// [`Error::Invalid`] naming `nsr`, `noise_sigma` or `iterations` for a
     /// value out of range or `nsr` with a method other than Wiener.
     pub fn from_flags(
         kind: Option<MethodKind>,
@@ -242,7 +242,7 @@ impl Method {
         let noise = match noise_sigma {
             Some(s) if !(s.is_finite() && s >= 0.0) => {
                 return Err(Error::invalid(
-                    "noise-sigma",
+                    "noise_sigma",
                     format!("must be a finite number >= 0, got {s}"),
                 ));
             }
@@ -266,11 +266,11 @@ impl Method {
             )),
             Some(_) if noise_sigma.is_some() => Err(Error::invalid(
                 "nsr",
-                "give either nsr or noise-sigma, not both",
+                "give either nsr or noise_sigma, not both",
             )),
             Some(_) if kind != MethodKind::Wiener => Err(Error::invalid(
                 "nsr",
-                "applies to wiener only; give noise-sigma for the other methods",
+                "applies to wiener only; give noise_sigma for the other methods",
             )),
             Some(x) => Ok(Method::Wiener {
                 nsr: WienerNsr::Constant(x),
