@@ -1,7 +1,7 @@
 """Focus-sweep imaging with the integrated PSF (IPSF), from Python.
 
 The functions here are the ``ipsf`` command line's, on NumPy arrays, with
-the same conventions (see the project's DESIGN.md):
+the same conventions (see the project's docs/CONVENTIONS.md):
 
 - images are ``(H, W)`` or ``(H, W, 3)`` arrays of linear intensities in
   [0, 1], float32 or float64; results keep the shape, and a float64 input

@@ -57,7 +57,7 @@ def test_levin_kernel_equals_cli_and_support(cli, tmp_path):
     cli("kernel", "--levin", "--max-speed", "16", "--out", out)
     got = ipsf.levin_kernel(max_speed=16.0)
     np.testing.assert_array_equal(got, np.load(out))
-    # DESIGN.md: for a static object the support is [-a/4, 0] on the centre row.
+    # docs/CONVENTIONS.md: for a static object the support is [-a/4, 0] on the centre row.
     c = got.shape[0] // 2
     row = got[c]
     assert got.sum() == pytest.approx(1.0, abs=1e-12)

@@ -561,7 +561,7 @@ impl Camera {
             .filter(|t| t.abs() <= self.exposure_s / 2.0)
     }
 
-    /// The focus offset `t_f / (T/2)` of DESIGN.md's kernels (0: in focus at
+    /// The focus offset `t_f / (T/2)` of the kernels (docs/CONVENTIONS.md; 0: in focus at
     /// mid-exposure, in `[-1, 1]` when in focus during the exposure);
     /// `None` without a focus sweep.
     pub fn focus_offset(&self, depth_mm: f64) -> Option<f64> {

@@ -8,7 +8,7 @@
 //! to the IPSF, whose outer radius is `R = s_b T / 2`. If the point's image
 //! moves at `s_m` px/s, the disc centre never leaves the disc when
 //! `mu = s_m / s_b <= 1`, and the IPSF stays close to that of a static point
-//! (DESIGN.md). From this:
+//! (docs/CONVENTIONS.md, "Lens model"). From this:
 //!
 //! - the largest image speed a camera tolerates is `s_m = s_b`;
 //! - in the scene, at depth `D`, an object speed `v` (mm/s) moves the image

@@ -77,7 +77,7 @@ focus_mm = 113.0
         assert_eq!(a.blur_speed_px_per_s(depth), b.blur_speed_px_per_s(depth));
         assert_eq!(a.kernel_radius_px(depth), b.kernel_radius_px(depth));
     }
-    // s_b = a f2 s / (2 f1^2 pitch), DESIGN.md's lens model.
+    // s_b = a f2 s / (2 f1^2 pitch), the lens model of docs/CONVENTIONS.md.
     let (f1, f2) = (113.0, 0.17 * 113.0);
     let ap = f2 / 4.0;
     let s_b = ap * f2 * 300.0 / (2.0 * f1 * f1 * 0.00465);

@@ -22,7 +22,7 @@ use crate::scenes::{SIX_MOTIONS, characters, motion};
 use crate::sheet::{Sheet, Tile, write_sheet};
 use crate::table::Table;
 
-/// Columns of `fig6_motions.csv` (fixed by the design contract).
+/// Columns of `fig6_motions.csv` (fixed in docs/CONVENTIONS.md).
 pub const COLUMNS: [&str; 6] = [
     "motion",
     "mu_max",
