@@ -304,7 +304,7 @@ pub fn estimate_kernel_from(
         let plain = if opts.reweightings == 0 {
             opts.smoothness
         } else {
-            PLAIN_REFERENCE_SMOOTHNESS
+            PLAIN_SMOOTHNESS
         };
         iterations += problem.fista(&mut x, plain * data_diag, &flat, opts);
     }
@@ -322,10 +322,11 @@ pub fn estimate_kernel_from(
     })
 }
 
-/// Smoothness of the plain-prior fit that gives the relative prior its
-/// first weights when no initial kernel does (the plain prior's usual
-/// weight: it keeps the kernel's peak, which the weights must see).
-pub const PLAIN_REFERENCE_SMOOTHNESS: f64 = 1e-3;
+/// The plain prior's usual weight, light enough to keep the kernel's peak:
+/// [`crate::calibrate`]'s first estimate and phase search use it, and so
+/// does the fit that gives the relative prior its first weights when no
+/// initial kernel does (the weights must see the peak).
+pub const PLAIN_SMOOTHNESS: f64 = 1e-3;
 
 /// The data term of one estimate: the operator, the equations, the step.
 struct Problem {
@@ -615,6 +616,58 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Deterministic noise, approximately normal with standard deviation
+    /// `sigma` (the sum of 12 uniforms less 6).
+    fn noise(len: usize, sigma: f64, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        (0..len)
+            .map(|_| {
+                let sum: f64 = (0..12)
+                    .map(|_| {
+                        s = s
+                            .wrapping_mul(6364136223846793005)
+                            .wrapping_add(1442695040888963407);
+                        (s >> 11) as f64 / (1u64 << 53) as f64
+                    })
+                    .sum();
+                sigma * (sum - 6.0)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_relative_prior_recovers_a_peaked_kernel_better_than_the_plain_one() {
+        // A focus-sweep kernel (a sharp peak and a rim), a target of 2 x 2
+        // pixel cells, noise of 3 % of the contrast.
+        let n = 21;
+        let k = crate::model::model_kernel(6.0, 0.3, (0.3, -0.2), n).unwrap();
+        let cells = pattern(80, 80, 7);
+        let sharp = Array2::from_shape_fn((160, 160), |(i, j)| cells[[i / 2, j / 2]]);
+        let clean = blur_valid(&sharp, &k);
+        let e = noise(clean.len(), 0.03, 11);
+        let obs = Array2::from_shape_fn(clean.dim(), |(i, j)| {
+            clean[[i, j]] + e[i * clean.ncols() + j]
+        });
+        let mask = Array2::from_elem(obs.dim(), true);
+        let l1 = |fit: &KernelFit| -> f64 {
+            fit.kernel.iter().zip(&k).map(|(a, b)| (a - b).abs()).sum()
+        };
+        let plain = EstimateOptions {
+            size: n,
+            smoothness: PLAIN_SMOOTHNESS,
+            reweightings: 0,
+            ..EstimateOptions::default()
+        };
+        let relative = EstimateOptions {
+            size: n,
+            ..EstimateOptions::default()
+        };
+        let lp = l1(&estimate_kernel(&sharp, &obs, &mask, &plain).unwrap());
+        let lr = l1(&estimate_kernel(&sharp, &obs, &mask, &relative).unwrap());
+        // Measured: 0.073 against 0.165.
+        assert!(lr < 0.7 * lp, "relative {lr} vs plain {lp}");
     }
 
     #[test]

@@ -194,6 +194,18 @@ pub struct PixelRect {
     pub height: usize,
 }
 
+impl PixelRect {
+    /// The rectangle grown by `by` pixels on every side (`x0, y0 >= by`).
+    pub fn grown(&self, by: usize) -> PixelRect {
+        PixelRect {
+            x0: self.x0 - by,
+            y0: self.y0 - by,
+            width: self.width + 2 * by,
+            height: self.height + 2 * by,
+        }
+    }
+}
+
 /// Sub-samples per pixel side of [`render`]: 6 x 6 point samples estimate
 /// each cell's share of a pixel to within 1/12 of the pixel's side along an
 /// edge, and the edge errors of neighbouring pixels cancel on average.

@@ -173,18 +173,10 @@ pub fn calibrate(
     progress("registration");
     let registration = register(shot, target, &fiducials)?;
     let hom = registration.homography;
-    let inv = hom.inverse().expect("a fitted homography is invertible");
     progress("lighting");
     let lighting0 = Lighting::from_patches(shot, target, &hom, opts.saturation)?;
     let c = n / 2;
     let rect = region(target, &hom, (w, h), c, opts.max_region_px)?;
-    let grown = PixelRect {
-        x0: rect.x0 - c,
-        y0: rect.y0 - c,
-        width: rect.width + 2 * c,
-        height: rect.height + 2 * c,
-    };
-    let sharp = render(&target.cells, &inv, grown, geometry::RENDER_SUBSAMPLES, 1.0);
     let observed = Array2::from_shape_fn((rect.height, rect.width), |(i, j)| {
         f64::from(shot[[rect.y0 + i, rect.x0 + j]])
     });
@@ -192,10 +184,11 @@ pub fn calibrate(
         shot[[rect.y0 + i, rect.x0 + j]] < opts.saturation
     });
     let saturated = mask.iter().filter(|&&m| !m).count();
-    let normalise = |l: &Lighting| {
-        Array2::from_shape_fn((rect.height, rect.width), |(i, j)| {
-            let (x, y) = ((rect.x0 + j) as f64, (rect.y0 + i) as f64);
-            (observed[[i, j]] - l.offset_at(x, y)) / l.gain_at(x, y)
+    let normalise = |l: &Lighting, r: PixelRect| {
+        Array2::from_shape_fn((r.height, r.width), |(i, j)| {
+            let (x, y) = (r.x0 + j, r.y0 + i);
+            let v = f64::from(shot[[y, x]]);
+            (v - l.offset_at(x as f64, y as f64)) / l.gain_at(x as f64, y as f64)
         })
     };
     // The first estimate, the phase search and the lighting refit use the
@@ -203,7 +196,7 @@ pub fn calibrate(
     // from the phase search's kernel.
     let plain = EstimateOptions {
         size: n,
-        smoothness: estimate::PLAIN_REFERENCE_SMOOTHNESS,
+        smoothness: estimate::PLAIN_SMOOTHNESS,
         reweightings: 0,
         ..EstimateOptions::default()
     };
@@ -212,21 +205,31 @@ pub fn calibrate(
         smoothness: opts.smoothness,
         ..EstimateOptions::default()
     };
+    // The first estimate and the registration's sub-pixel phase, on a
+    // central subregion.
     progress("estimation");
-    let observed0 = normalise(&lighting0);
-    let first = estimate_kernel(&sharp, &observed0, &mask, &plain)?;
-    // The registration's sub-pixel phase, on a central subregion.
-    progress("sub-pixel phase");
-    let side = phase_region_side(n);
-    let sub = region(target, &hom, (w, h), c, side)?;
+    let sub = region(target, &hom, (w, h), c, phase_region_side(n))?;
+    let inv = hom.inverse().expect("a fitted homography is invertible");
+    let sharp0 = render(
+        &target.cells,
+        &inv,
+        sub.grown(c),
+        geometry::RENDER_SUBSAMPLES,
+        1.0,
+    );
+    let observed0 = normalise(&lighting0, sub);
     let (oy, ox) = (sub.y0 - rect.y0, sub.x0 - rect.x0);
-    let window = s![oy..oy + sub.height, ox..ox + sub.width];
+    let mask0 = mask
+        .slice(s![oy..oy + sub.height, ox..ox + sub.width])
+        .to_owned();
+    let first = estimate_kernel(&sharp0, &observed0, &mask0, &plain)?;
+    progress("sub-pixel phase");
     let phase = fit_phase(
         &target.cells,
         &hom,
         sub,
-        &observed0.slice(window).to_owned(),
-        &mask.slice(window).to_owned(),
+        &observed0,
+        &mask0,
         &first.kernel,
         &plain,
     )?;
@@ -234,7 +237,13 @@ pub fn calibrate(
     let inv = hom
         .inverse()
         .expect("a translated homography is invertible");
-    let sharp = render(&target.cells, &inv, grown, geometry::RENDER_SUBSAMPLES, 1.0);
+    let sharp = render(
+        &target.cells,
+        &inv,
+        rect.grown(c),
+        geometry::RENDER_SUBSAMPLES,
+        1.0,
+    );
     // Joint lighting refit on the whole region with the phase search's
     // kernel, then the final estimate.
     progress("lighting refit");
@@ -245,7 +254,7 @@ pub fn calibrate(
     progress("estimation");
     let fit = estimate_kernel_from(
         &sharp,
-        &normalise(&lighting),
+        &normalise(&lighting, rect),
         &mask,
         &relative,
         Some(&phase.kernel),
@@ -277,7 +286,8 @@ pub fn calibrate(
     })
 }
 
-/// Side, px, of the phase search's subregion: about
+/// Side, px, of the subregion of the first estimate and the phase search:
+/// about
 /// [`PHASE_EQUATIONS_PER_UNKNOWN`] equations per kernel element, and at
 /// least 128 px.
 fn phase_region_side(n: usize) -> usize {
