@@ -29,7 +29,7 @@ const THRESHOLD_FRACTION: f64 = 0.35;
 const MAX_CANDIDATES: usize = 18;
 
 /// Smallest component area considered, px.
-const MIN_AREA_PX: usize = 20;
+pub const MIN_AREA_PX: usize = 20;
 
 /// What detection found.
 #[derive(Clone, Debug, PartialEq)]

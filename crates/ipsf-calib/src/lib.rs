@@ -10,7 +10,7 @@
 //!
 //! - [`target`]: the target (Bernoulli cells, fiducial discs, flat patches);
 //! - [`detect`]: stage 1, the fiducials in the shot;
-//! - [`register`]: stage 2, the homography from fiducials, refined by
+//! - [`register`](mod@register): stage 2, the homography from fiducials, refined by
 //!   intensity alignment;
 //! - [`lighting`]: stage 3, smooth illumination gain and offset;
 //! - [`estimate`]: stage 4, the kernel by regularised, constrained least
