@@ -277,7 +277,6 @@ fn calibrate_bad_input_one_line_errors_and_nothing_written() {
 }
 
 #[test]
-#[ignore = "not met yet: in a 600 x 450 frame the fiducials of a quarter-frame target are not detected, so the error is 'target not found' instead of the coverage error"]
 fn calibrate_refuses_a_target_covering_too_little_of_the_frame() {
     let d = tempfile::tempdir().unwrap();
     let t = make_target(d.path(), "t.png", "9");
