@@ -15,10 +15,11 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use ipsf::calib::{CalibrateOptions, Calibration, Target, calibrate};
+use ipsf::calib::{
+    CalibrateOptions, Calibration, CalibrationReport, Target, calibrate, linear_shot,
+};
 use ipsf::core::io::{ImageFormat, ensure_distinct, read_image, write_image, write_kernel_npy};
-use ipsf::core::{Image, Limits, Plane, Transfer};
-use serde_json::json;
+use ipsf::core::{Image, Limits, Transfer};
 
 /// Arguments of `ipsf calibrate`.
 #[derive(clap::Args, Debug)]
@@ -93,7 +94,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.shot.display()
         );
     }
-    let shot = linear_plane(shot_img, transfer);
+    let shot = linear_shot(shot_img, transfer);
     let opts = CalibrateOptions {
         size,
         ..CalibrateOptions::default()
@@ -120,62 +121,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     if args.json {
-        println!("{}", report_json(&cal, size, transfer));
+        println!(
+            "{}",
+            serde_json::to_string(&CalibrationReport::new(&cal, size, transfer))?
+        );
     } else {
         print_report(&cal, size, &args.out);
     }
     Ok(())
-}
-
-/// The shot on the linear scale, one plane (colour: the channel mean).
-fn linear_plane(mut image: Image, transfer: Transfer) -> Plane {
-    transfer.decode_image(&mut image);
-    let planes = image.into_planes();
-    if planes.len() == 1 {
-        return planes.into_iter().next().expect("one plane");
-    }
-    let n = planes.len() as f32;
-    let mut sum = planes[0].clone();
-    for p in &planes[1..] {
-        sum += p;
-    }
-    // A pixel saturated in any channel stays saturated.
-    let mut out = sum.mapv(|v| v / n);
-    for p in &planes {
-        for (o, &v) in out.iter_mut().zip(p.iter()) {
-            if v >= 1.0 {
-                *o = 1.0;
-            }
-        }
-    }
-    out
-}
-
-fn report_json(c: &Calibration, size: usize, transfer: Transfer) -> serde_json::Value {
-    let r = &c.registration;
-    let m = &c.model;
-    json!({
-        "kernel_size": size,
-        "transfer": transfer.to_string(),
-        "model": {
-            "radius_px": m.radius_px,
-            "focus_offset": m.focus_offset,
-            "centre_px": [m.centre_px.0, m.centre_px.1],
-        },
-        "l1_from_model": m.l1,
-        "mass_outside_model": m.mass_outside,
-        "residual_rms": c.residual_rms,
-        "coverage": r.coverage,
-        "px_per_cell": r.px_per_cell,
-        "match_score": r.match_score,
-        "alignment_blocks": r.blocks,
-        "fiducials_px": c.fiducials.centres_px.iter().map(|p| [p.0, p.1]).collect::<Vec<_>>(),
-        "homography": r.homography.0,
-        "equations": c.equations,
-        "saturated_px": c.saturated,
-        "iterations": c.iterations,
-        "edge_mass": c.edge_mass,
-    })
 }
 
 fn print_report(c: &Calibration, size: usize, out: &std::path::Path) {

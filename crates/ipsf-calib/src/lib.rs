@@ -44,6 +44,7 @@ pub mod lighting;
 pub mod model;
 pub mod phase;
 pub mod register;
+pub mod report;
 pub mod target;
 
 use ndarray::{Array2, s};
@@ -55,6 +56,7 @@ pub use lighting::Lighting;
 pub use model::{ModelFit, fit_model};
 pub use phase::{Phase, fit_phase};
 pub use register::{Registration, register};
+pub use report::{CalibrationReport, ModelReport, linear_shot};
 pub use target::{Layout, Target};
 
 use ipsf_core::Plane;

@@ -12,9 +12,9 @@
 
 use std::path::PathBuf;
 
-use ipsf_calib::{CalibError, CalibrateOptions, Calibration, Target};
+use ipsf_calib::{CalibError, CalibrateOptions, CalibrationReport, Target, linear_shot};
 use ipsf_core::io::{WriteOptions, read_image, read_kernel};
-use ipsf_core::{Error, Image, Limits, Plane, Transfer};
+use ipsf_core::{Error, Image, Limits, Transfer};
 use ipsf_pipeline::{
     DeblurRequest, KernelParams, KernelSource, KernelSpec, Photo, Saturation, deblur_photo,
 };
@@ -320,59 +320,6 @@ fn calib_error(name: &str, e: CalibError) -> Error {
     }
 }
 
-/// The shot on the linear scale, one plane (colour: the channel mean; a
-/// pixel saturated in any channel stays saturated), as `ipsf calibrate`
-/// makes it.
-fn linear_plane(mut image: Image, transfer: Transfer) -> Plane {
-    transfer.decode_image(&mut image);
-    let planes = image.into_planes();
-    if planes.len() == 1 {
-        return planes.into_iter().next().expect("one plane");
-    }
-    let n = planes.len() as f32;
-    let mut sum = planes[0].clone();
-    for p in &planes[1..] {
-        sum += p;
-    }
-    let mut out = sum.mapv(|v| v / n);
-    for p in &planes {
-        for (o, &v) in out.iter_mut().zip(p.iter()) {
-            if v >= 1.0 {
-                *o = 1.0;
-            }
-        }
-    }
-    out
-}
-
-/// The report of `ipsf calibrate --json`, field for field.
-fn calibration_json(c: &Calibration, size: usize, transfer: Transfer) -> serde_json::Value {
-    let r = &c.registration;
-    let m = &c.model;
-    serde_json::json!({
-        "kernel_size": size,
-        "transfer": transfer.to_string(),
-        "model": {
-            "radius_px": m.radius_px,
-            "focus_offset": m.focus_offset,
-            "centre_px": [m.centre_px.0, m.centre_px.1],
-        },
-        "l1_from_model": m.l1,
-        "mass_outside_model": m.mass_outside,
-        "residual_rms": c.residual_rms,
-        "coverage": r.coverage,
-        "px_per_cell": r.px_per_cell,
-        "match_score": r.match_score,
-        "alignment_blocks": r.blocks,
-        "fiducials_px": c.fiducials.centres_px.iter().map(|p| [p.0, p.1]).collect::<Vec<_>>(),
-        "homography": r.homography.0,
-        "equations": c.equations,
-        "saturated_px": c.saturated,
-        "iterations": c.iterations,
-        "edge_mass": c.edge_mass,
-    })
-}
-
 /// An image argument read or converted, with its name for messages (the
 /// path, or `what` for an array).
 fn load(arg: (Option<Image>, Option<PathBuf>), what: &str) -> ipsf_core::Result<(Image, String)> {
@@ -451,7 +398,7 @@ fn calibrate<'py>(
                 ),
             ));
         }
-        let plane = linear_plane(shot_img, transfer);
+        let plane = linear_shot(shot_img, transfer);
         let opts = CalibrateOptions {
             size,
             ..CalibrateOptions::default()
@@ -464,7 +411,8 @@ fn calibrate<'py>(
                 100.0 * cal.edge_mass
             )
         });
-        let json = calibration_json(&cal, size, transfer).to_string();
+        let json = serde_json::to_string(&CalibrationReport::new(&cal, size, transfer))
+            .map_err(|e| Error::invalid("report", e.to_string()))?;
         Ok((cal, json, warning))
     })?;
     Ok((cal.kernel.into_pyarray(py), json, warning))
