@@ -158,32 +158,51 @@ fn kernel_source(a: &Args, limits: &Limits) -> anyhow::Result<KernelSource> {
     })
 }
 
+/// Parameter names of the library's messages that are flags here.
+const PARAMETERS: [&str; 10] = [
+    "focus_offset",
+    "camera_crop",
+    "depth_mm",
+    "noise_sigma",
+    "kernel",
+    "radius",
+    "camera",
+    "angle",
+    "mu",
+    "nsr",
+];
+
 /// A parameter error of the library as a usage error naming the flag
-/// (`focus_offset` -> `--focus-offset`; words that name other parameters
-/// are spelled as flags too).
+/// (`focus_offset` -> `--focus-offset`; whole words of the message that
+/// name other parameters are spelled as flags too).
 fn flag_names(e: ipsf::core::Error) -> anyhow::Error {
     match e {
         ipsf::core::Error::Invalid { what, message } => {
-            let mut message = message;
-            for p in [
-                "focus_offset",
-                "camera_crop",
-                "depth_mm",
-                "noise_sigma",
-                "kernel",
-                "radius",
-                "camera",
-                "angle",
-                "mu",
-                "nsr",
-            ] {
-                message = message.replace(&format!(" {p}"), &format!(" --{}", p.replace('_', "-")));
-            }
-            let text = if message.starts_with("give ") {
-                message
-            } else {
-                format!("--{} {message}", what.replace('_', "-"))
+            let flag = |w: &str| format!("--{}", w.replace('_', "-"));
+            // Whole words only: `mu` in "must" or `kernel` in "kernels"
+            // stay as they are.
+            let mut text = String::with_capacity(message.len() + 16);
+            let mut word = String::new();
+            let flush = |word: &mut String, text: &mut String| {
+                if PARAMETERS.contains(&word.as_str()) {
+                    text.push_str(&flag(word));
+                } else {
+                    text.push_str(word);
+                }
+                word.clear();
             };
+            for c in message.chars() {
+                if c.is_ascii_alphanumeric() || c == '_' {
+                    word.push(c);
+                } else {
+                    flush(&mut word, &mut text);
+                    text.push(c);
+                }
+            }
+            flush(&mut word, &mut text);
+            if !message.starts_with("give ") {
+                text = format!("{} {text}", flag(&what));
+            }
             anyhow::Error::new(crate::cmd::UsageError(text))
         }
         other => other.into(),

@@ -1,10 +1,10 @@
 //! The pipeline: photograph in linear light -> noise model -> kernel(s) ->
 //! deblur -> clip -> encode.
 
-use ipsf_core::{Error, Image, Plane, Result, Transfer};
+use ipsf_core::{Image, Plane, Result, Transfer};
 use ipsf_restore::{
-    Boundary, DeblurOptions, Deconvolver, Method, MethodKind, Noise, SpaceVariantDeconvolver,
-    WienerNsr, deblur_channel,
+    Boundary, DeblurOptions, Deconvolver, Method, Noise, SpaceVariantDeconvolver, WienerNsr,
+    deblur_channel,
 };
 use ndarray::Array2;
 use serde::Serialize;
@@ -185,15 +185,6 @@ fn with_sigma(method: &Method, sigma: f64) -> Method {
     }
 }
 
-fn kind_name(k: MethodKind) -> &'static str {
-    match k {
-        MethodKind::Wiener => "wiener",
-        MethodKind::HyperLaplacian => "hyper-laplacian",
-        MethodKind::Tv => "tv",
-        MethodKind::RichardsonLucy => "richardson-lucy",
-    }
-}
-
 /// Deblurs `photo` as `req` says: per channel, the noise (given, or fitted:
 /// [`noise::estimate`]), the data weights (0 at saturated pixels, for the
 /// sparse prior), the kernel source's kernel ([`Deconvolver`], tiled when
@@ -203,7 +194,7 @@ fn kind_name(k: MethodKind) -> &'static str {
 /// work completes, over all channels.
 ///
 /// # Errors
-/// The kernel source's errors ([`KernelSource::resolve`]); [`Error::Invalid`]
+/// The kernel source's errors ([`KernelSource::resolve`]); [`ipsf_core::Error::Invalid`]
 /// for out-of-range method parameters.
 pub fn deblur_photo(
     photo: &Photo,
@@ -245,7 +236,8 @@ pub fn deblur_photo(
                 let (n, model) = noise::estimate(plane, photo.saturated.get(c));
                 match model.filter(|m| req.noise_weights && masked && m.a > 0.0) {
                     Some(model) => {
-                        let (w, sigma_ref) = noise::weights(plane, &model);
+                        let sigma_ref = n.sigma_range.map_or(model.sigma_at(0.0), |r| r.0);
+                        let w = noise::weights(plane, &model, sigma_ref);
                         weights[c] = Some(w);
                         (Some(n), with_sigma(&req.method, sigma_ref))
                     }
@@ -288,14 +280,6 @@ pub fn deblur_photo(
             }
         }
         Kernels::Field(field) => {
-            if req.boundary == Boundary::Circular
-                && image.dim().0 * image.dim().1 > opts.max_untiled_pixels
-            {
-                return Err(Error::invalid(
-                    "boundary",
-                    "circular boundaries cannot be tiled; the image is larger than the untiled limit",
-                ));
-            }
             let d = SpaceVariantDeconvolver::<f32>::new(field, req.boundary);
             for (c, plane) in image.planes().iter().enumerate() {
                 let p = channel_progress(c);
@@ -322,7 +306,7 @@ pub fn deblur_photo(
     out_transfer.encode_image(&mut out);
     let values = (image.height() * image.width() * channels) as u64;
     let report = DeblurReport {
-        method: kind_name(req.method.kind()),
+        method: req.method.kind().name(),
         kernel: summary,
         noise: noises,
         saturated_px: photo.saturated_count(),

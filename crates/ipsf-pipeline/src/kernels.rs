@@ -104,11 +104,12 @@ pub struct KernelSummary {
     pub normalised_from: Option<f64>,
 }
 
-/// The largest change of the speed ratio between neighbouring cell
-/// centres of a camera's kernel field. The moving-point IPSF changes by
-/// about 10% in L1 for a change of 0.1 in mu near mu = 0.5 (the report's
-/// Fig. 2 curve), so the blur the hat windows interpolate between two
-/// cells stays close to the true one.
+/// Cells per unit of mu in a camera's kernel field: along each axis, one
+/// cell for every 0.1 by which mu grows from the optical axis to the
+/// frame's farthest edge on that axis ([`field_grid`]). For a frame centred
+/// on the axis the cells span both sides, so neighbouring cell centres
+/// differ by up to about 0.2 in mu (0.19 on the 480 x 360 f/2 lens of the
+/// pipeline tests, where the field gains 6.5 dB and more off the axis).
 pub const FIELD_MU_STEP: f64 = 0.1;
 
 /// Most cells per axis of a camera's kernel field (bounds the cost of the
@@ -176,10 +177,9 @@ impl KernelSource {
 }
 
 /// The kernels of `camera` at `depth_mm` for a frame that is the whole
-/// sensor or `crop` of it: [`camera_kernel_field`] on a grid fine enough
-/// that mu changes by at most [`FIELD_MU_STEP`] between neighbouring cells
-/// (at most [`FIELD_MAX_CELLS_PER_AXIS`] per axis); one kernel when the
-/// field is constant (a telecentric lens).
+/// sensor or `crop` of it: [`camera_kernel_field`] on the grid of
+/// [`field_grid`] (at most [`FIELD_MAX_CELLS_PER_AXIS`] per axis); one
+/// kernel when the field is constant (a telecentric lens).
 fn camera_kernels(
     camera: &Camera,
     frame: (usize, usize),
@@ -247,11 +247,10 @@ fn camera_kernels(
     Ok((Kernels::Field(field), summary))
 }
 
-/// Cells per axis so that mu changes by at most [`FIELD_MU_STEP`] between
-/// neighbouring cell centres: mu is `|dr/dt| / s_b`, which for a sweep of
-/// a perspective lens grows with the image radius, so the step along an
-/// axis is at most the change of mu over the frame's extent on that axis
-/// divided by the cells. One cell when mu does not change (telecentric).
+/// Cells per axis: the growth of mu (`|dr/dt| / s_b`, which for a sweep of
+/// a perspective lens grows with the image radius) from the optical axis
+/// to the frame's farthest edge on that axis, divided by [`FIELD_MU_STEP`].
+/// One cell when mu does not change (telecentric).
 fn field_grid(
     camera: &Camera,
     frame: (usize, usize),

@@ -115,11 +115,12 @@ pub const WEIGHT_EXPONENT: f64 = ipsf_restore::sparse::LAMBDA_EXPONENT;
 /// sigma(m_p))^WEIGHT_EXPONENT`, clamped to `[0, 1]`, with `sigma(m)` the
 /// model's sigma at the 5 x 5 local mean `m_p` of the observation (the
 /// blurred image is smooth on that scale, so the local mean estimates the
-/// noise-free signal). `sigma_ref` is the model's sigma at the darkest 1%
-/// of the signal, so weights fall below 1 where the noise is larger.
-pub fn weights(plane: &Plane, model: &PoissonGaussian) -> (Plane, f64) {
-    let (lo, _) = signal_percentiles(plane);
-    let sigma_ref = model.sigma_at(lo).max(1e-6);
+/// noise-free signal). `sigma_ref` is the sigma the method's
+/// regularisation is set for: the model's sigma at the darkest 1% of the
+/// signal ([`ChannelNoise::sigma_range`]), so weights fall below 1 where the
+/// noise is larger.
+pub fn weights(plane: &Plane, model: &PoissonGaussian, sigma_ref: f64) -> Plane {
+    let sigma_ref = sigma_ref.max(1e-6);
     let (h, w) = plane.dim();
     let r = 2usize;
     // Box means by a summed-area table.
@@ -131,13 +132,12 @@ pub fn weights(plane: &Plane, model: &PoissonGaussian) -> (Plane, f64) {
             sat[[i + 1, j + 1]] = sat[[i, j + 1]] + row;
         }
     }
-    let out = Array2::from_shape_fn((h, w), |(i, j)| {
+    Array2::from_shape_fn((h, w), |(i, j)| {
         let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(h));
         let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(w));
         let s = sat[[i1, j1]] - sat[[i0, j1]] - sat[[i1, j0]] + sat[[i0, j0]];
         let m = s / ((i1 - i0) * (j1 - j0)) as f64;
         let sp = model.sigma_at(m.clamp(0.0, 1.0)).max(1e-6);
         ((sigma_ref / sp).powf(WEIGHT_EXPONENT)).min(1.0) as f32
-    });
-    (out, sigma_ref)
+    })
 }

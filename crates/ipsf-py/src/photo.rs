@@ -51,9 +51,8 @@ fn py_names(e: Error) -> Error {
     match e {
         Error::Invalid { what, message } => {
             let what = match what.as_str() {
-                "noise-sigma" | "camera-crop" | "depth-mm" | "focus-offset" | "out-transfer" => {
-                    what.replace('-', "_")
-                }
+                // Names the pipeline (camera_crop) and the PSF crate give with hyphens.
+                "camera-crop" | "focus-offset" => what.replace('-', "_"),
                 _ => what,
             };
             Error::Invalid { what, message }

@@ -93,6 +93,18 @@ impl MethodKind {
     }
 }
 
+impl MethodKind {
+    /// The name `--method` takes (what [`str::parse`] reads back).
+    pub fn name(self) -> &'static str {
+        match self {
+            MethodKind::Wiener => "wiener",
+            MethodKind::HyperLaplacian => "hyper-laplacian",
+            MethodKind::Tv => "tv",
+            MethodKind::RichardsonLucy => "richardson-lucy",
+        }
+    }
+}
+
 impl std::str::FromStr for MethodKind {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
