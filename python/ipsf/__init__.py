@@ -501,7 +501,10 @@ def deblur(
     noise-to-signal ratio; ``noise_sigma`` is the noise standard deviation on
     the linear [0, 1] scale (fitted per channel, Poisson-Gaussian, when
     neither is given); ``iterations`` is Richardson-Lucy's count (default
-    30); ``boundary`` is ``"reflect"`` (default) or ``"circular"``.
+    30); ``boundary`` is ``"unknown"`` (the scene goes on beyond the frame:
+    those pixels are unknowns of the solve; the default, except for Wiener,
+    whose closed form runs on ``"reflect"``), ``"reflect"`` (mirror and fade,
+    taken as data) or ``"periodic"``.
     ``noise_weights=True`` (with the noise fitted, sparse-prior methods)
     weights each pixel's data by its own fitted noise level instead of one
     RMS sigma per channel (``--noise-weights``: a little better on shot

@@ -6,7 +6,7 @@
 //!                [--velocity-px-per-s VX,VY [--exposure-s T] | --mu-map MU.npy --angle-map A.npy
 //!                 | --velocity-mm-per-s VX,VY,VZ]
 //!                [--method wiener|hyper-laplacian|tv|richardson-lucy|bm3d]
-//!                [--nsr X | --noise-sigma S] [--iterations N] [--boundary reflect|circular]
+//!                [--nsr X | --noise-sigma S] [--iterations N] [--boundary unknown|reflect|periodic]
 //!                [--noise-weights] [--transfer T] [--out-transfer T] [--saturation LEVEL|none] [--json]
 //!                --out OUT
 //! ```
@@ -120,7 +120,10 @@ pub struct Args {
     /// Richardson-Lucy iterations (>= 1). By default, 30.
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub iterations: Option<i64>,
-    /// Boundary handling: reflect (mirror + fade, default) or circular.
+    /// What lies beyond the frame: unknown (the scene goes on; those pixels
+    /// are unknowns of the solve, seen by no data term), reflect (mirror +
+    /// fade, taken as data) or periodic. By default, unknown (Wiener:
+    /// reflect, its closed form; unknown makes it a least-squares solve).
     #[arg(long, value_name = "B")]
     pub boundary: Option<Boundary>,
     /// How the input's values encode light: linear (default), srgb or
@@ -342,7 +345,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         kernel: source,
         motion,
         method,
-        boundary: args.boundary.unwrap_or_default(),
+        boundary: args.boundary,
         out_transfer,
         noise_weights: args.noise_weights,
     };

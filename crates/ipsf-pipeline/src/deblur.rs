@@ -3,8 +3,8 @@
 
 use ipsf_core::{Image, Plane, Result, Transfer};
 use ipsf_restore::{
-    Boundary, DeblurOptions, Deconvolver, Method, Noise, SpaceVariantDeconvolver, WienerNsr,
-    deblur_channel,
+    Boundary, DeblurOptions, Deconvolver, Method, Noise, RunOptions, SpaceVariantDeconvolver,
+    WienerNsr, deblur_channel,
 };
 use ndarray::Array2;
 use serde::Serialize;
@@ -27,8 +27,10 @@ pub struct DeblurRequest {
     /// command line's flags); [`Noise::Estimate`] fits the noise per
     /// channel.
     pub method: Method,
-    /// Frame boundary handling.
-    pub boundary: Boundary,
+    /// What lies beyond the frame. By default (`None`) the method's own
+    /// ([`Method::default_boundary`]: unknown pixels, the Wiener filter's
+    /// closed form on the reflected frame).
+    pub boundary: Option<Boundary>,
     /// How to encode the result; by default as the input was encoded.
     pub out_transfer: Option<Transfer>,
     /// With the noise fitted and the sparse prior: weight each pixel's data
@@ -41,13 +43,13 @@ pub struct DeblurRequest {
 
 impl DeblurRequest {
     /// A request with the default method (sparse prior, noise estimated),
-    /// reflecting boundaries and the input's encoding for the output.
+    /// the method's boundary and the input's encoding for the output.
     pub fn new(kernel: KernelSource) -> Self {
         DeblurRequest {
             kernel,
             motion: None,
             method: Method::default(),
-            boundary: Boundary::default(),
+            boundary: None,
             out_transfer: None,
             noise_weights: false,
         }
@@ -281,9 +283,9 @@ pub fn deblur_photo(
         Method::HyperLaplacian { .. } | Method::Tv { .. }
     );
     let channels = image.channels();
-    // Saturated pixels of each channel, for the sparse prior: with one
-    // kernel, one-sided data (the clip level bounds the blurred image from
-    // below, RunOptions::saturated); with a kernel field, unknown (weight 0).
+    // Saturated pixels of each channel, for the sparse prior: one-sided
+    // data (the clip level bounds the blurred image from below,
+    // RunOptions::saturated), with one kernel and with a kernel field.
     let saturated: Vec<Option<&Array2<bool>>> = (0..channels)
         .map(|c| photo.saturated.get(c).filter(|_| masked))
         .collect();
@@ -327,16 +329,17 @@ pub fn deblur_photo(
             progress(c * total + done, channels * total);
         }
     };
+    let boundary = req.boundary.unwrap_or(req.method.default_boundary());
     let opts = DeblurOptions {
         method: req.method,
-        boundary: req.boundary,
+        boundary: Some(boundary),
         ..DeblurOptions::default()
     };
     let mut planes = Vec::with_capacity(channels);
     let mut tiles = 1;
     match &kernels {
         Kernels::Single(k) => {
-            let whole = Deconvolver::<f32>::new(image.dim(), k, req.boundary)?;
+            let whole = Deconvolver::<f32>::new(image.dim(), k, boundary)?;
             // BM3D filters colour in an opponent colour space (as CBM3D,
             // Dabov et al. 2007): the blur is the same in every channel,
             // so it commutes with the colour transform.
@@ -367,24 +370,18 @@ pub fn deblur_photo(
             }
         }
         Kernels::Field(field) => {
-            let d = SpaceVariantDeconvolver::<f32>::new(field, req.boundary);
+            let d = SpaceVariantDeconvolver::<f32>::new(field, boundary);
             for (c, plane) in image.planes().iter().enumerate() {
                 ipsf_core::cancel::check()?;
                 let p = channel_progress(c);
-                // Saturated pixels are unknown (weight 0) with a field.
-                let w = match (weights[c].clone(), saturated[c]) {
-                    (w, None) => w,
-                    (w, Some(m)) => {
-                        let mut w = w.unwrap_or_else(|| Plane::ones(plane.dim()));
-                        w.zip_mut_with(m, |v, &s| {
-                            if s {
-                                *v = 0.0;
-                            }
-                        });
-                        Some(w)
-                    }
+                // Saturated pixels are lower bounds, as with one kernel.
+                let run = RunOptions {
+                    fill: None,
+                    progress: Some(&p),
+                    weights: weights[c].as_ref(),
+                    saturated: saturated[c],
                 };
-                planes.push(d.run_with(plane, &methods[c], w.as_ref(), &p)?);
+                planes.push(d.run_with(plane, &methods[c], &run)?);
             }
         }
     }

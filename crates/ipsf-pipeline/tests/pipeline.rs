@@ -127,7 +127,7 @@ fn static_kernel(r: f64) -> Kernel {
 /// scene larger by `margin` on each side, blurred by `k`.
 fn capture_of(big: &Plane, k: &Kernel, margin: usize) -> (Plane, Array2<f64>) {
     let (bh, bw) = big.dim();
-    let blurred = Deconvolver::<f64>::new((bh, bw), k, Boundary::Circular)
+    let blurred = Deconvolver::<f64>::new((bh, bw), k, Boundary::Periodic)
         .unwrap()
         .blur(big);
     let cut = |p: &Plane| {

@@ -145,8 +145,7 @@ fn deblur<'py>(
     let boundary = boundary
         .map(|b| b.parse::<Boundary>())
         .transpose()
-        .map_err(|e| parse_err("boundary", e))?
-        .unwrap_or_default();
+        .map_err(|e| parse_err("boundary", e))?;
     if noise_weights && noise_sigma.is_some() {
         return Err(PyValueError::new_err(
             "noise_weights: weights by the fitted noise; it does not apply with noise_sigma",

@@ -1,8 +1,17 @@
-//! Boundary handling: how an image is extended to the periodic FFT grid.
+//! Boundary handling: what lies beyond the frame, and how the frame is
+//! placed on the periodic FFT grid.
+//!
+//! - [`Boundary::Unknown`] (the default): the scene goes on beyond the frame
+//!   and those pixels are unknowns of the solve, seen by no data term
+//!   ([`crate::operator`]). The padded grid is laid out as for `Reflect`;
+//!   the mirrored and faded extension is only the solve's starting point.
+//! - [`Boundary::Reflect`]: the frame is extended by the mirror and fade
+//!   below, and the extension is treated as data.
+//! - [`Boundary::Periodic`]: no padding; the frame is one period.
 //!
 //! (`reflect_px` = 2 x the kernel radius, `fade_px` = 2 x the kernel radius, at least 16.)
 //!
-//! With [`Boundary::Reflect`] (the default) each axis of length `n` is padded
+//! With [`Boundary::Reflect`] and [`Boundary::Unknown`] each axis of length `n` is padded
 //! to a fast FFT length `n + g`. The gap of `g` samples that lies, circularly,
 //! between the image's last and first sample is filled as follows, at distance
 //! `s` (0, 1, ...) outside the nearer edge:
@@ -20,29 +29,46 @@
 //! overlapping tiles reproduce the untiled result. Rows and columns are
 //! extended separately (rows first), so corners are consistent.
 //!
-//! [`Boundary::Circular`] uses no padding: the image is taken to be one period
+//! [`Boundary::Periodic`] uses no padding: the image is taken to be one period
 //! of a periodic signal (exact for circularly blurred test images).
 
 use ipsf_core::fft::{Real, fast_size, mirror_index};
 
-/// How the image is extended beyond its frame for the FFT.
+/// What the solve assumes beyond the frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Boundary {
-    /// Mirror padding by twice the kernel radius, faded into the image mean (default).
+    /// The scene continues beyond the frame; those pixels are unknowns seen
+    /// by no data term (default).
     #[default]
+    Unknown,
+    /// Mirror padding by twice the kernel radius, faded into the image
+    /// mean, treated as data.
     Reflect,
     /// Periodic: no padding, FFT size equals the image size.
-    Circular,
+    Periodic,
+}
+
+impl Boundary {
+    /// The name `--boundary` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Boundary::Unknown => "unknown",
+            Boundary::Reflect => "reflect",
+            Boundary::Periodic => "periodic",
+        }
+    }
 }
 
 impl std::str::FromStr for Boundary {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
+            "unknown" => Ok(Boundary::Unknown),
             "reflect" => Ok(Boundary::Reflect),
-            "circular" => Ok(Boundary::Circular),
+            // "circular" is the name earlier releases used.
+            "periodic" | "circular" => Ok(Boundary::Periodic),
             _ => Err(format!(
-                "unknown boundary `{s}` (expected reflect or circular)"
+                "unknown boundary `{s}` (expected unknown, reflect or periodic)"
             )),
         }
     }
@@ -51,14 +77,14 @@ impl std::str::FromStr for Boundary {
 /// One source of a padded sample: image index and weight. The remaining
 /// weight `1 - w` goes to the fill constant.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Tap {
+pub struct Tap {
     pub idx: u32,
     pub w: f32,
 }
 
 /// Padding of one axis.
 #[derive(Clone, Debug)]
-pub(crate) struct AxisPad {
+pub struct AxisPad {
     /// Image length.
     pub n: usize,
     /// Padded (FFT) length.
@@ -141,7 +167,7 @@ impl AxisPad {
 
 /// Padding of both axes plus the fill constant.
 #[derive(Clone, Debug)]
-pub(crate) struct Geometry {
+pub struct Geometry {
     pub y: AxisPad,
     pub x: AxisPad,
 }
@@ -158,11 +184,11 @@ impl Geometry {
         min_gap: usize,
     ) -> Self {
         match boundary {
-            Boundary::Circular => Geometry {
+            Boundary::Periodic => Geometry {
                 y: AxisPad::circular(h),
                 x: AxisPad::circular(w),
             },
-            Boundary::Reflect => {
+            Boundary::Reflect | Boundary::Unknown => {
                 let (rp, fp) = pad_widths(kernel_radius);
                 let gap = (2 * (rp + fp)).max(min_gap);
                 Geometry {

@@ -16,8 +16,10 @@ pub struct DeblurOptions {
     /// The method and its parameters. By default
     /// [`Method::HyperLaplacian`] with [`Noise::Estimate`].
     pub method: Method,
-    /// By default [`Boundary::Reflect`].
-    pub boundary: Boundary,
+    /// What lies beyond the frame. By default (`None`) the method's own
+    /// ([`Method::default_boundary`]: [`Boundary::Unknown`], the Wiener
+    /// filter's closed form on [`Boundary::Reflect`]).
+    pub boundary: Option<Boundary>,
     /// Channels with more pixels than this are processed in tiles. By
     /// default 50 000 000.
     pub max_untiled_pixels: usize,
@@ -29,7 +31,7 @@ impl Default for DeblurOptions {
     fn default() -> Self {
         DeblurOptions {
             method: Method::default(),
-            boundary: Boundary::default(),
+            boundary: None,
             max_untiled_pixels: 50_000_000,
             tile_core: 4096,
         }
@@ -57,7 +59,7 @@ pub struct DeblurReport {
 ///
 /// # Errors
 /// [`Error::Invalid`] for out-of-range method parameters, a kernel larger
-/// than the image, or a circular boundary on an image that must be tiled.
+/// than the image, or a periodic boundary on an image that must be tiled.
 pub fn deblur(
     image: &Image,
     kernel: &Kernel,
@@ -77,7 +79,8 @@ pub fn deblur_with_progress(
     opts: &DeblurOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<(Image, DeblurReport)> {
-    let whole = Deconvolver::<f32>::new(image.dim(), kernel, opts.boundary)?;
+    let boundary = opts.boundary.unwrap_or(opts.method.default_boundary());
+    let whole = Deconvolver::<f32>::new(image.dim(), kernel, boundary)?;
     let mut planes = Vec::with_capacity(image.channels());
     let mut report = DeblurReport {
         noise_sigma: Vec::new(),
@@ -107,7 +110,7 @@ pub struct ChannelReport {
 }
 
 /// Deblurs one channel `plane` with `method` on the deconvolver `whole`
-/// (planned for the plane's shape, the kernel and `opts.boundary`):
+/// (planned for the plane's shape, the kernel and the boundary):
 /// [`Deconvolver::solve`], or above [`DeblurOptions::max_untiled_pixels`]
 /// the same solver on overlapping tiles whose overlap is its reach (each
 /// tile padded with the whole plane's mean; `weights`, if any, cut with
@@ -117,7 +120,7 @@ pub struct ChannelReport {
 ///
 /// # Errors
 /// [`Error::Invalid`] for out-of-range method parameters, weights of
-/// another shape or with a method that takes none, or a circular boundary
+/// another shape or with a method that takes none, or a periodic boundary
 /// on a plane that must be tiled; [`Error::Interrupted`] when the caller's
 /// cancellation token ([`ipsf_core::cancel`]) stops the work (checked
 /// between tiles and after the solve).
@@ -144,10 +147,10 @@ pub fn deblur_channel(
     }
     check_weights(method, weights, saturated, (h, w))?;
     let tiled = h * w > opts.max_untiled_pixels;
-    if tiled && whole.boundary() == Boundary::Circular {
+    if tiled && whole.boundary() == Boundary::Periodic {
         return Err(Error::invalid(
             "boundary",
-            "circular boundaries cannot be tiled; the image is larger than the untiled limit",
+            "periodic boundaries cannot be tiled; the image is larger than the untiled limit",
         ));
     }
     let kernel = whole.kernel();

@@ -7,11 +7,14 @@ use ipsf_core::{Error, Plane, Result};
 use ndarray::Array2;
 
 use crate::boundary::{Boundary, pad_widths};
-use crate::grid::Grid;
+use crate::convolution::Convolution;
 use crate::kernel::Kernel;
 use crate::method::{Method, Solver};
 use crate::nsr::Nsr;
+use crate::operator::{BlurOperator, DataTerm, Reg};
 use crate::reach::solver_reach;
+use crate::solvers::{self, CgPolicy};
+use crate::sparse::SparseParams;
 use crate::stats::mean;
 
 /// Options of one [`Deconvolver`] run. By default: the plane's own mean as
@@ -48,11 +51,16 @@ pub struct RunOptions<'a> {
 /// iterations. It holds the validated kernel and, per padding gap, the
 /// padding geometry, the FFT plans and the kernel's transfer function.
 ///
-/// Padding: with [`Boundary::Reflect`] each axis gets the mirror and fade
-/// of [`crate::boundary`] plus a gap as wide as the solver's reach
-/// ([`crate::reach::solver_reach`]), so the far side of the FFT wrap is out
-/// of the filter's reach; [`crate::deblur`] runs exactly this path, so both
-/// give the same image. [`Boundary::Circular`] pads nothing.
+/// Padding: with [`Boundary::Unknown`] and [`Boundary::Reflect`] each axis
+/// gets the mirror and fade of [`crate::boundary`] plus a gap as wide as
+/// the solver's reach ([`crate::reach::solver_reach`]), so the far side of
+/// the FFT wrap is out of the filter's reach; [`crate::deblur`] runs
+/// exactly this path, so both give the same image. [`Boundary::Periodic`]
+/// pads nothing. With [`Boundary::Unknown`] the padded pixels are unknowns
+/// of the solve ([`crate::operator`]); the Wiener filter then is the
+/// regularised least-squares solution by conjugate gradients
+/// ([`crate::solvers::least_squares`]), BM3D deconvolves the frame extended
+/// by the blur of the sparse prior's unknown-boundary estimate.
 ///
 /// `T` is the working precision of the FFTs (`f32` by default; `f64` where
 /// the last digits matter). Inputs and outputs are `f32` planes.
@@ -60,10 +68,14 @@ pub struct Deconvolver<T: Real = f32> {
     shape: (usize, usize),
     kernel: Kernel,
     boundary: Boundary,
-    /// Planned grids by padding gap.
-    grids: Mutex<Vec<(usize, Arc<Grid<T>>)>>,
+    /// Planned operators by padding gap.
+    grids: Mutex<Vec<(usize, Arc<Convolution<T>>)>>,
     /// Reaches of the solvers seen so far.
     reaches: Mutex<Vec<(Solver, usize)>>,
+    /// How the sparse prior's x-steps are solved where the data are masked
+    /// ([`CgPolicy`]). By default (`None`) [`CgPolicy::REPREDICT`], or
+    /// [`CgPolicy::WEIGHTED`] with data weights or saturated pixels.
+    pub cg: Option<CgPolicy>,
 }
 
 impl<T: Real> Deconvolver<T> {
@@ -79,6 +91,7 @@ impl<T: Real> Deconvolver<T> {
             boundary,
             grids: Mutex::new(Vec::new()),
             reaches: Mutex::new(Vec::new()),
+            cg: None,
         })
     }
 
@@ -111,28 +124,33 @@ impl<T: Real> Deconvolver<T> {
     /// The padding gap per axis that `solver` runs with.
     fn gap(&self, solver: &Solver) -> usize {
         match self.boundary {
-            Boundary::Circular => 0,
-            Boundary::Reflect => {
+            Boundary::Periodic => 0,
+            Boundary::Reflect | Boundary::Unknown => {
                 let (rp, fp) = pad_widths(self.kernel.radius());
                 self.reach(solver) + rp + fp
             }
         }
     }
 
-    /// The grid with at least `gap` padding (planned once per gap).
-    fn grid(&self, gap: usize) -> Arc<Grid<T>> {
+    /// The operator with at least `gap` padding (planned once per gap).
+    fn grid(&self, gap: usize) -> Arc<Convolution<T>> {
         let mut grids = self.grids.lock().unwrap_or_else(|e| e.into_inner());
         if let Some((_, g)) = grids.iter().find(|(g, _)| *g == gap) {
             return g.clone();
         }
-        let g = Arc::new(Grid::new(self.shape, &self.kernel, self.boundary, gap));
+        let g = Arc::new(Convolution::new(
+            self.shape,
+            &self.kernel,
+            self.boundary,
+            gap,
+        ));
         grids.push((gap, g.clone()));
         g
     }
 
     /// Padded FFT shape `(height, width)` that `solver` runs on.
     pub fn padded_shape(&self, solver: &Solver) -> (usize, usize) {
-        self.grid(self.gap(solver)).padded_shape()
+        self.grid(self.gap(solver)).geom.padded_shape()
     }
 
     fn check(&self, plane: &Plane) {
@@ -212,13 +230,60 @@ impl<T: Real> Deconvolver<T> {
         let fill = opts.fill.unwrap_or_else(|| mean(plane) as f32);
         let none = |_: usize, _: usize| {};
         let progress = opts.progress.unwrap_or(&none);
+        let unknown = self.boundary == Boundary::Unknown;
+        let data = || {
+            DataTerm::new(
+                &grid.geom,
+                self.boundary,
+                plane,
+                fill,
+                opts.weights,
+                opts.saturated,
+            )
+        };
+        let geom = &grid.geom;
+        let weighted = opts.weights.is_some() || opts.saturated.is_some();
+        let policy = self.cg.unwrap_or(CgPolicy::for_operator(true, weighted));
         match solver {
-            Solver::Wiener(nsr) => grid.wiener(plane, *nsr, fill),
-            Solver::Sparse(p) => {
-                grid.sparse_prior(plane, p, fill, opts.weights, opts.saturated, progress)
+            Solver::Wiener(nsr) if !unknown => grid.wiener(plane, *nsr, fill),
+            Solver::Wiener(nsr) => {
+                let data = data();
+                let mut x = data.y.clone();
+                solvers::least_squares(&*grid, &data, reg_of(*nsr), &mut x);
+                geom.crop(&x)
             }
-            Solver::RichardsonLucy(n) => grid.richardson_lucy(plane, *n, fill, progress),
-            Solver::Bm3d(p) => grid.bm3d_deblur(plane, p, fill, progress),
+            Solver::Sparse(p) => {
+                let mut data = data();
+                let mut x = data.y.clone();
+                solvers::sparse_prior(&*grid, &mut data, p, policy, &mut x, progress);
+                geom.crop(&x)
+            }
+            Solver::RichardsonLucy(n) => {
+                let data = data();
+                let mut x = vec![T::zero(); data.y.len()];
+                solvers::richardson_lucy(&*grid, &data, *n, &mut x, progress);
+                geom.crop(&x)
+            }
+            Solver::Bm3d(p) => {
+                let mut data = data();
+                if unknown {
+                    // The frame's extension: the blur of the sparse prior's
+                    // unknown-boundary estimate (its own noise level).
+                    let sp = SparseParams::for_noise(2.0 / 3.0, p.sigma);
+                    let mut x = data.y.clone();
+                    solvers::sparse_prior(&*grid, &mut data, &sp, policy, &mut x, &|_, _| {});
+                    let mut hx = vec![T::zero(); x.len()];
+                    grid.forward(&x, &mut hx);
+                    if let Some(m) = &data.m {
+                        data.y
+                            .iter_mut()
+                            .zip(m)
+                            .zip(&hx)
+                            .for_each(|((yv, &mv), &h)| *yv = mv * *yv + (T::one() - mv) * h);
+                    }
+                }
+                grid.bm3d_deblur(&data.y, p, fill, progress)
+            }
         }
     }
 
@@ -232,7 +297,7 @@ impl<T: Real> Deconvolver<T> {
     }
 
     /// Blurs `plane` with the kernel (the forward model) on the padded grid
-    /// of the mirror and fade alone (circularly for [`Boundary::Circular`]),
+    /// of the mirror and fade alone (circularly for [`Boundary::Periodic`]),
     /// the padding filled with the plane's mean, and crops.
     ///
     /// # Panics
@@ -240,6 +305,14 @@ impl<T: Real> Deconvolver<T> {
     pub fn blur(&self, plane: &Plane) -> Plane {
         self.check(plane);
         self.grid(0).blur(plane, mean(plane) as f32)
+    }
+}
+
+/// The quadratic regulariser of a Wiener filter's NSR.
+pub(crate) fn reg_of<T: Real>(nsr: Nsr) -> Reg<T> {
+    match nsr {
+        Nsr::Constant(c) => Reg::Identity(T::of64(c)),
+        Nsr::Laplacian(l0) => Reg::Laplacian(T::of64(l0)),
     }
 }
 

@@ -4,9 +4,12 @@
 //!
 //! # Forward model
 //!
-//! `y = k * x + n`: the observed image `y` is the sharp image `x` convolved
-//! with the kernel `k` plus white Gaussian noise of standard deviation
-//! `sigma` (intensities in `[0, 1]`).
+//! `y = M (k * x) + n`: the observed image `y` is the sharp image `x`
+//! convolved with the kernel `k` (or a field of kernels), kept on the
+//! observed pixels `M` (the frame, less saturated pixels), plus white
+//! Gaussian noise of standard deviation `sigma` (intensities in `[0, 1]`).
+//! The blur is a [`BlurOperator`]; every solver ([`solvers`]) is written
+//! once over it.
 //!
 //! # Conventions
 //!
@@ -16,9 +19,11 @@
 //! - **FFT scaling**: forward transforms are unnormalised, inverse ones
 //!   divide by the number of padded pixels `N = H W`. White noise of variance
 //!   `sigma^2` then has `E|N(w)|^2 = N sigma^2`.
-//! - **Boundaries**: see [`boundary`]. By default the image is mirrored by the
-//!   kernel radius and faded into its mean, on a fast (7-smooth, even) FFT
-//!   size; the output has exactly the input's shape.
+//! - **Boundaries**: see [`boundary`]. By default ([`Boundary::Unknown`])
+//!   the scene goes on beyond the frame and the pixels there are unknowns
+//!   of the solve that no data term sees ([`operator`]); the padded grid is
+//!   a fast (7-smooth, even) FFT size; the output has exactly the input's
+//!   shape.
 //! - **Precision**: `f32` data; the FFTs run in `f32` by default
 //!   ([`Deconvolver<f64>`] for tests that need the last digits); sums that
 //!   set parameters are in `f64`.
@@ -62,21 +67,25 @@
 //! ([`RunOptions::progress`], [`deblur_with_progress`]).
 
 pub mod bm3d;
+mod bm3d_deconv;
 pub mod boundary;
+pub mod convolution;
 mod deblur;
 mod deconv;
-mod grid;
 mod kernel;
 mod method;
 pub mod noise;
 mod nsr;
+pub mod operator;
 pub mod reach;
+pub mod solvers;
 pub mod space_variant;
 pub mod sparse;
 pub mod stats;
 pub mod tile;
 
 pub use boundary::Boundary;
+pub use convolution::Convolution;
 pub use deblur::{
     ChannelReport, DeblurOptions, DeblurReport, deblur, deblur_channel, deblur_with_progress,
 };
@@ -86,7 +95,9 @@ pub use kernel::Kernel;
 pub use method::{Method, MethodKind, Noise, Solver, WienerNsr};
 pub use noise::estimate_noise_sigma;
 pub use nsr::{Nsr, laplacian_nsr_from_sigma};
+pub use operator::{BlurOperator, DataTerm, FourierSolve, Reg};
 pub use reach::{MAX_REACH_PX, REACH_TOLERANCE, filter_reach, solver_reach};
+pub use solvers::CgPolicy;
 pub use space_variant::{
     KernelField, SpaceVariantBlur, SpaceVariantDeconvolver, deblur_space_variant,
 };

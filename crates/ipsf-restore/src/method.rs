@@ -4,6 +4,7 @@
 use ipsf_core::{Error, Plane, Result};
 
 use crate::bm3d::Bm3dDeblurParams;
+use crate::boundary::Boundary;
 use crate::kernel::Kernel;
 use crate::noise::estimate_noise_sigma;
 use crate::nsr::{Nsr, laplacian_nsr_from_sigma};
@@ -239,6 +240,19 @@ pub enum Solver {
     RichardsonLucy(usize),
     /// BM3D deconvolution.
     Bm3d(Bm3dDeblurParams),
+}
+
+impl Method {
+    /// The boundary a method runs with when none is asked for:
+    /// [`Boundary::Unknown`] for every method but the Wiener filter, whose
+    /// closed form needs an extended frame ([`Boundary::Reflect`]; with
+    /// [`Boundary::Unknown`] it is a least-squares solve instead).
+    pub fn default_boundary(&self) -> Boundary {
+        match self {
+            Method::Wiener { .. } => Boundary::Reflect,
+            _ => Boundary::Unknown,
+        }
+    }
 }
 
 /// Richardson-Lucy iterations when none are given.

@@ -3,8 +3,10 @@
 
 use ipsf_core::fft::fast_size;
 
+use ipsf_core::fft::Real;
+
 use crate::boundary::Boundary;
-use crate::grid::Grid;
+use crate::convolution::Convolution;
 use crate::kernel::Kernel;
 use crate::method::Solver;
 use crate::nsr::Nsr;
@@ -26,7 +28,8 @@ pub fn filter_reach(kernel: &Kernel, nsr: Nsr, tol: f64) -> usize {
     let n = kernel.side();
     let mut q = fast_size((8 * n).max(128));
     loop {
-        let g = Grid::<f64>::new((q, q), kernel, Boundary::Circular, 0).impulse_response(nsr);
+        let g =
+            Convolution::<f64>::new((q, q), kernel, Boundary::Periodic, 0).impulse_response(nsr);
         let half = q / 2;
         let mut ring = vec![0.0f64; half + 1];
         for i in 0..q {
@@ -87,5 +90,24 @@ pub fn solver_reach(kernel: &Kernel, solver: &Solver) -> usize {
             );
             (ri + p.denoise.search_radius + crate::bm3d::BLOCK).min(MAX_REACH_PX)
         }
+    }
+}
+
+impl<T: Real> Convolution<T> {
+    /// The Wiener filter's impulse response on the padded grid (row-major,
+    /// origin at index 0): the inverse FFT of `conj(H) / (|H|^2 + NSR)`.
+    pub(crate) fn impulse_response(&self, nsr: Nsr) -> Vec<T> {
+        let fft = self.fft();
+        let h = fft.height();
+        let mut spec = fft.spectrum();
+        let tf = self.tf.as_slice();
+        spec.par_columns_mut(|v, col| {
+            for (u, d) in col.iter_mut().enumerate() {
+                *d = self.wiener_gain(tf[v * h + u], u, v, nsr);
+            }
+        });
+        let mut out = vec![T::zero(); h * fft.width()];
+        fft.inverse(&mut spec, &mut out);
+        out
     }
 }

@@ -27,7 +27,7 @@ fn max_abs_diff(a: &Plane, b: &Plane) -> f64 {
 fn fft_blur_matches_direct_circular_convolution() {
     let x = dead_leaves(45, 3);
     for k in [asymmetric_kernel(), ipsf_kernel(3.0)] {
-        let d = Deconvolver::<f32>::new(x.dim(), &kern(k.clone()), Boundary::Circular).unwrap();
+        let d = Deconvolver::<f32>::new(x.dim(), &kern(k.clone()), Boundary::Periodic).unwrap();
         let got = d.blur(&x);
         let want = convolve_circular(&x, &k);
         assert!(
@@ -47,7 +47,7 @@ fn wiener_with_vanishing_nsr_inverts_circular_blur() {
         (ipsf_kernel(2.0), text_like(70, 6)),
     ] {
         let y = convolve_circular(&x, &k);
-        let d = Deconvolver::<f64>::new(x.dim(), &kern(k), Boundary::Circular).unwrap();
+        let d = Deconvolver::<f64>::new(x.dim(), &kern(k), Boundary::Periodic).unwrap();
         let back = d.wiener(&y, Nsr::Constant(1e-12));
         let e = max_abs_diff(&back, &x);
         assert!(e < 1e-6, "max error {e}");
@@ -61,7 +61,7 @@ fn richardson_lucy_conserves_flux_and_sharpens() {
     let x = dead_leaves(64, 8);
     let k = ipsf_kernel(3.0);
     let y = convolve_circular(&x, &k);
-    let d = Deconvolver::<f64>::new(x.dim(), &kern(k), Boundary::Circular).unwrap();
+    let d = Deconvolver::<f64>::new(x.dim(), &kern(k), Boundary::Periodic).unwrap();
     let opts = RunOptions::default();
     let r10 = d.solve(&y, &Solver::RichardsonLucy(10), &opts);
     let r40 = d.solve(&y, &Solver::RichardsonLucy(40), &opts);
@@ -131,7 +131,7 @@ fn no_ringing_at_the_frame_edge() {
             let (out, _) = deblur(&img, &kern(k.clone()), &opts).unwrap();
             let b = band_psnr(&out.planes()[0], &truth, r);
             let circ = DeblurOptions {
-                boundary: Boundary::Circular,
+                boundary: Some(Boundary::Periodic),
                 ..opts
             };
             let (out, _) = deblur(&img, &kern(k.clone()), &circ).unwrap();
@@ -268,14 +268,21 @@ fn parallel_equals_serial() {
 }
 
 /// Tiled processing equals untiled processing within 1e-5 (Wiener; the
-/// overlap is the filter's reach) at a small forced tile size; the sparse
-/// prior, whose reach is a heuristic, within 1e-3; Richardson-Lucy, whose
-/// reach is exact (2 r per iteration), within 1e-5.
+/// overlap is the filter's reach) at a small forced tile size;
+/// Richardson-Lucy, whose reach is exact (2 r per iteration), within 1e-5.
+/// The sparse prior with unknown boundaries takes conjugate-gradient steps
+/// whose step lengths are inner products over the whole tile, so it is not
+/// tile-invariant to the last digit: its tiled result is within 0.05 dB of
+/// the whole frame's (PSNR against the truth; measured 0.00 dB, largest
+/// pixel difference 1.7e-2).
 #[test]
 fn tiled_equals_untiled() {
     let k = ipsf_kernel(3.0);
     let sharp = dead_leaves(230, 61);
     let y = add_noise(&convolve_valid(&sharp, &k), 0.01, 62);
+    let (h, w) = y.dim();
+    let m = (sharp.nrows() - h) / 2;
+    let truth = sharp.slice(ndarray::s![m..m + h, m..m + w]).to_owned();
     let img = Image::gray(y);
     let k = kern(k);
     let sigma = Noise::Sigma(0.01);
@@ -284,16 +291,16 @@ fn tiled_equals_untiled() {
             Method::Wiener {
                 nsr: WienerNsr::Constant(1e-2),
             },
-            1e-5,
+            Some(1e-5),
         ),
         (
             Method::Wiener {
                 nsr: WienerNsr::FromNoise(sigma),
             },
-            1e-5,
+            Some(1e-5),
         ),
-        (Method::RichardsonLucy { iterations: 4 }, 1e-5),
-        (Method::HyperLaplacian { noise: sigma }, 1e-3),
+        (Method::RichardsonLucy { iterations: 4 }, Some(1e-5)),
+        (Method::HyperLaplacian { noise: sigma }, None),
     ] {
         let whole = DeblurOptions {
             method,
@@ -308,20 +315,27 @@ fn tiled_equals_untiled() {
         let (b, rb) = deblur(&img, &k, &tiled).unwrap();
         assert_eq!(ra.tiles, 1);
         assert!(rb.tiles >= 4, "{}", rb.tiles);
-        let e = max_abs_diff(&a.planes()[0], &b.planes()[0]);
+        let (a, b) = (&a.planes()[0], &b.planes()[0]);
+        let e = max_abs_diff(a, b);
+        let (pa, pb) = (psnr(a, &truth), psnr(b, &truth));
         eprintln!(
-            "{method:?}: reach {} px, {} tiles, max diff {e:e}",
+            "{method:?}: reach {} px, {} tiles, max diff {e:e}, PSNR whole {pa:.3} dB, tiled {pb:.3} dB",
             rb.reach_px, rb.tiles
         );
-        assert!(e < tol, "{method:?}: tiled differs by {e}");
+        match tol {
+            Some(tol) => assert!(e < tol, "{method:?}: tiled differs by {e}"),
+            None => assert!((pa - pb).abs() < 0.05, "{method:?}: {pa} vs {pb} dB"),
+        }
     }
 }
 
 /// BM3D in tiles: its grouping and its Wiener inverse (which takes the
 /// stage-1 estimate's spectrum over the tile) are not tile-invariant, so
 /// tiled and untiled results differ a little; the tiles' quality is the
-/// whole image's. Measured (230 px dead leaves, 9 tiles of 64 px cores):
-/// RMS difference 7.1e-4, PSNR 31.23 dB both.
+/// whole image's. With unknown boundaries each tile's extension is the
+/// blur of its own sparse-prior estimate, which adds to the difference.
+/// Measured (230 px dead leaves, 9 tiles of 64 px cores): RMS difference
+/// 1.12e-3 (7.1e-4 with mirrored tiles), PSNR 31.22 and 31.21 dB.
 #[test]
 fn bm3d_tiles_agree_with_the_whole_image() {
     let k = ipsf_kernel(3.0);
@@ -362,7 +376,7 @@ fn bm3d_tiles_agree_with_the_whole_image() {
         "bm3d: {} tiles, RMS difference {rms:e}, PSNR whole {pa:.2} dB, tiled {pb:.2} dB",
         rb.tiles
     );
-    assert!(rms < 1e-3, "{rms}");
+    assert!(rms < 1.2e-3, "{rms}");
     assert!((pa - pb).abs() < 0.05, "{pa} {pb}");
 }
 
@@ -383,7 +397,7 @@ fn data_beyond_the_filter_reach_does_not_matter() {
             let far = i.abs_diff(c).max(j.abs_diff(c)) > reach;
             if far { rng.random::<f32>() } else { a[[i, j]] }
         });
-        let d = Deconvolver::<f64>::new((n, n), &k, Boundary::Circular).unwrap();
+        let d = Deconvolver::<f64>::new((n, n), &k, Boundary::Periodic).unwrap();
         let (xa, xb) = (d.wiener(&a, nsr), d.wiener(&b, nsr));
         let e = (xa[[c, c]] - xb[[c, c]]).abs() as f64;
         assert!(e < 2e-6, "{nsr:?}: reach {reach}, change {e}");
@@ -457,7 +471,7 @@ fn planned_deconvolver_and_deblur_agree() {
     let sharp = dead_leaves(90, 81);
     let y = add_noise(&convolve_valid(&sharp, k.array()), 0.01, 82);
     let img = Image::from_planes(vec![y.clone(), y.mapv(|v| 0.8 * v + 0.1)]);
-    for boundary in [Boundary::Reflect, Boundary::Circular] {
+    for boundary in [Boundary::Unknown, Boundary::Reflect, Boundary::Periodic] {
         let d = Deconvolver::<f32>::new(y.dim(), &k, boundary).unwrap();
         for method in [
             Method::Wiener {
@@ -474,7 +488,7 @@ fn planned_deconvolver_and_deblur_agree() {
         ] {
             let opts = DeblurOptions {
                 method,
-                boundary,
+                boundary: Some(boundary),
                 ..Default::default()
             };
             let (whole, _) = deblur(&img, &k, &opts).unwrap();
@@ -654,4 +668,106 @@ fn bm3d_reports_progress_to_the_end() {
     assert!(seen.iter().all(|&(_, t)| t == total), "{seen:?}");
     assert!(seen.len() >= 8, "{}", seen.len());
     assert_eq!(seen.iter().map(|&(d, _)| d).max(), Some(total));
+}
+
+/// PSNR of the outer ring `b` px wide and of the interior.
+fn ring_psnr(x: &Plane, truth: &Plane, b: usize) -> (f64, f64) {
+    let (h, w) = x.dim();
+    let (mut se_ring, mut n_ring, mut se_in, mut n_in) = (0.0, 0usize, 0.0, 0usize);
+    for ((i, j), &v) in x.indexed_iter() {
+        let e = (v as f64 - truth[[i, j]] as f64).powi(2);
+        if i < b || j < b || i >= h - b || j >= w - b {
+            se_ring += e;
+            n_ring += 1;
+        } else {
+            se_in += e;
+            n_in += 1;
+        }
+    }
+    let p = |se: f64, n: usize| 10.0 * (n as f64 / se).log10();
+    (p(se_ring, n_ring), p(se_in, n_in))
+}
+
+/// Unknown boundaries (the default): on static captures whose content goes
+/// on beyond the frame (320 x 320, R 8 to 14 px, sigma 0.002 to 0.01), the
+/// default method's outer ring (ceil(R) px wide) is no worse than the
+/// mirrored frame taken as data (`--boundary reflect`) and at least the
+/// ring of the quadratic unknown-boundary solve (gradient prior, conjugate
+/// gradients: the Wiener filter with `--boundary unknown`) minus 0.3 dB;
+/// conjugate-gradient steps on the masked x-step (ten in the first, three
+/// in each later one) raise the ring further. Measured (ring / interior,
+/// dB): default 36.28 / 43.66, 27.86 / 31.53, 34.06 / 37.43, 29.52 / 35.85
+/// (the interior as the re-predicting solver of earlier releases, to the
+/// digit); reflect rings 36.21, 27.73, 33.43, 29.44; quadratic rings 35.33,
+/// 25.80, 32.40, 27.11; with the CG steps 37.49, 28.32, 35.56, 30.23. The
+/// ring stays 3.4 to 7.4 dB below the interior: the 1 dB goal is not met.
+#[test]
+fn unknown_boundaries_keep_the_frame_edge() {
+    use ipsf_restore::{CgPolicy, Deconvolver};
+    let cases = [
+        (8.0, 0.002, 0u64),
+        (10.0, 0.005, 1),
+        (12.0, 0.01, 2),
+        (14.0, 0.002, 3),
+    ];
+    let n = 320;
+    for (radius, sigma, seed) in cases {
+        let k = ipsf_kernel(radius);
+        let r = k.nrows() / 2;
+        let sharp = if seed % 2 == 0 {
+            smooth_texture(n + 2 * r, 100 + seed)
+        } else {
+            dead_leaves(n + 2 * r, 100 + seed)
+        };
+        let truth = crop(&sharp, r);
+        let y = add_noise(&convolve_valid(&sharp, &k), sigma, 200 + seed);
+        let k = kern(k);
+        let noise = Noise::Sigma(sigma);
+        let run = |method: Method, boundary: Boundary, cg: Option<CgPolicy>| {
+            let mut d = Deconvolver::<f32>::new(y.dim(), &k, boundary).unwrap();
+            d.cg = cg;
+            ring_psnr(&d.run(&y, &method).unwrap(), &truth, r)
+        };
+        let hl = Method::HyperLaplacian { noise };
+        let wiener = Method::Wiener {
+            nsr: WienerNsr::FromNoise(noise),
+        };
+        let d = run(hl, Boundary::Unknown, None);
+        let refl = run(hl, Boundary::Reflect, None);
+        let quad = run(wiener, Boundary::Unknown, None);
+        let steps = CgPolicy {
+            first_steps: 10,
+            steps: 3,
+            tolerance: 1e-6,
+        };
+        let cg = run(hl, Boundary::Unknown, Some(steps));
+        eprintln!(
+            "R {radius} sigma {sigma}: default ring {:.2} interior {:.2}; reflect {:.2} / {:.2}; quadratic {:.2} / {:.2}; cg steps {:.2} / {:.2}",
+            d.0, d.1, refl.0, refl.1, quad.0, quad.1, cg.0, cg.1
+        );
+        assert!(
+            d.0 >= refl.0,
+            "R {radius}: ring {} below reflect's {}",
+            d.0,
+            refl.0
+        );
+        assert!(
+            d.0 >= quad.0 - 0.3,
+            "R {radius}: ring {} vs quadratic {}",
+            d.0,
+            quad.0
+        );
+        assert!(
+            cg.0 >= d.0 + 0.3,
+            "R {radius}: cg steps {} vs {}",
+            cg.0,
+            d.0
+        );
+        assert!(
+            (cg.1 - d.1).abs() < 0.1,
+            "R {radius}: interior {} vs {}",
+            cg.1,
+            d.1
+        );
+    }
 }

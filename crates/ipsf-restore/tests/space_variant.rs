@@ -55,8 +55,8 @@ fn adjoint_identity_holds_to_rounding() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     for (frame, grid, b) in [
         ((40, 52), (3, 4), Boundary::Reflect),
-        ((33, 29), (2, 3), Boundary::Circular),
-        ((24, 24), (1, 1), Boundary::Circular),
+        ((33, 29), (2, 3), Boundary::Periodic),
+        ((24, 24), (1, 1), Boundary::Periodic),
         ((30, 20), (5, 1), Boundary::Reflect),
     ] {
         let field = random_field(frame, grid, 7, 11);
@@ -101,7 +101,7 @@ fn forward_model_matches_slow_direct_reference() {
         wsum.iter().all(|&v| (v - 1.0).abs() < 1e-12),
         "windows are not a partition of unity"
     );
-    let a = SpaceVariantBlur::<f64>::new(&field, Boundary::Circular, 0);
+    let a = SpaceVariantBlur::<f64>::new(&field, Boundary::Periodic, 0);
     let mut got = vec![0.0; frame.0 * frame.1];
     a.apply(x.as_slice().unwrap(), &mut got);
     let err = got
@@ -119,7 +119,7 @@ fn constant_field_is_shift_invariant_convolution() {
     let k = ipsf_kernel(3.0);
     let x = dead_leaves(40, 2).mapv(|v| v as f64);
     let field = KernelField::constant((40, 40), (4, 3), &Kernel::new(k.clone()).unwrap()).unwrap();
-    let a = SpaceVariantBlur::<f64>::new(&field, Boundary::Circular, 0);
+    let a = SpaceVariantBlur::<f64>::new(&field, Boundary::Periodic, 0);
     let mut got = vec![0.0; 1600];
     a.apply(x.as_slice().unwrap(), &mut got);
     let want = convolve_circular_direct(x.view(), k.view());
@@ -132,16 +132,22 @@ fn constant_field_is_shift_invariant_convolution() {
 }
 
 /// A constant field deconvolves exactly as the shift-invariant deconvolver
-/// (to 1e-5, f64, mirror boundary): the default hyper-Laplacian method, the
+/// (to 1e-5, f64, every boundary): the default hyper-Laplacian method, the
 /// noise-derived Wiener filter and Richardson-Lucy.
 #[test]
 fn constant_field_equals_invariant_deconvolution() {
+    for boundary in [Boundary::Unknown, Boundary::Reflect, Boundary::Periodic] {
+        constant_field_case(boundary);
+    }
+}
+
+fn constant_field_case(boundary: Boundary) {
     let k = Kernel::new(ipsf_kernel(4.0)).unwrap();
     let sharp = dead_leaves(72, 4);
-    let inv = Deconvolver::<f64>::new((72, 72), &k, Boundary::Reflect).unwrap();
+    let inv = Deconvolver::<f64>::new((72, 72), &k, boundary).unwrap();
     let blurred = add_noise(&inv.blur(&sharp), 0.005, 1);
     let field = KernelField::constant((72, 72), (3, 3), &k).unwrap();
-    let sv = SpaceVariantDeconvolver::<f64>::new(&field, Boundary::Reflect);
+    let sv = SpaceVariantDeconvolver::<f64>::new(&field, boundary);
     for method in [
         Method::HyperLaplacian {
             noise: Noise::Sigma(0.005),
@@ -154,8 +160,8 @@ fn constant_field_equals_invariant_deconvolution() {
         let want = inv.run(&blurred, &method).unwrap();
         let got = sv.run(&blurred, &method, &|_, _| {}).unwrap();
         let d = max_abs_diff(&got, &want);
-        assert!(d < 1e-5, "{method:?}: max difference {d}");
-        if matches!(method, Method::Wiener { .. }) {
+        assert!(d < 1e-5, "{boundary:?} {method:?}: max difference {d}");
+        if matches!(method, Method::Wiener { .. }) && boundary == Boundary::Reflect {
             let got = sv.run_wiener_blend(&blurred, &method, &|_, _| {}).unwrap();
             let d = max_abs_diff(&got, &want);
             assert!(d < 1e-5, "blended Wiener: max difference {d}");

@@ -3,11 +3,12 @@
 
 use ipsf_core::Plane;
 use ipsf_core::fft::{Crop, Fft2, Real, Spectrum, fast_size, transfer_function};
-use ndarray::Array2;
 use rayon::prelude::*;
 
 use super::field::KernelField;
 use crate::boundary::{Boundary, Geometry};
+use crate::kernel::Kernel;
+use crate::operator::{BlurOperator, FourierSolve};
 use crate::stats::mean;
 
 /// The hat windows of one axis: `g` centres spaced `n / g` apart.
@@ -111,6 +112,12 @@ pub struct SpaceVariantBlur<T: Real = f32> {
     pub(super) geom: Geometry,
     radius: usize,
     patches: Vec<Patch<T>>,
+    /// The mean kernel's Fourier solve on the padded grid (`mean_k |H_k|^2`),
+    /// the conjugate-gradient preconditioner.
+    fourier: FourierSolve<T>,
+    /// Every cell has the same kernel: the blur is shift-invariant and the
+    /// Fourier solve exact.
+    uniform: bool,
 }
 
 impl<T: Real> SpaceVariantBlur<T> {
@@ -150,10 +157,15 @@ impl<T: Real> SpaceVariantBlur<T> {
                 }
             })
             .collect();
+        let fourier = mean_power_solve(field, ph, pw);
+        let first = &field.kernels()[0];
+        let uniform = field.kernels().iter().all(|k| k == first);
         SpaceVariantBlur {
             geom,
             radius: r,
             patches,
+            fourier,
+            uniform,
         }
     }
 
@@ -299,49 +311,8 @@ impl<T: Real> SpaceVariantBlur<T> {
         }
     }
 
-    /// The frame `plane` extended to the padded grid (mirror and fade into
-    /// `fill`, as the shift-invariant deconvolver pads).
-    pub(super) fn pad(&self, plane: &Plane, fill: f32) -> Vec<T> {
-        let data = plane.as_standard_layout();
-        let data = data.as_slice().expect("standard layout");
-        let (ph, pw) = self.padded_shape();
-        let mut out = vec![T::zero(); ph * pw];
-        out.par_chunks_mut(pw)
-            .enumerate()
-            .for_each(|(q, row)| self.geom.fill_row(data, fill, q, row));
-        out
-    }
-
-    /// Data weights on the padded grid: `weights` (clamped to `[0, 1]`)
-    /// inside the frame, 0 beyond it.
-    pub(super) fn padded_weights(&self, weights: &Plane) -> Vec<T> {
-        let (ph, pw) = self.padded_shape();
-        let (oy, ox, h, w) = (
-            self.geom.y.off,
-            self.geom.x.off,
-            self.geom.y.n,
-            self.geom.x.n,
-        );
-        let mut m = vec![T::zero(); ph * pw];
-        m.par_chunks_mut(pw).enumerate().for_each(|(i, row)| {
-            if i < oy || i >= oy + h {
-                return;
-            }
-            for j in 0..w {
-                row[ox + j] = T::of32(weights[[i - oy, j]].clamp(0.0, 1.0));
-            }
-        });
-        m
-    }
-
-    pub(super) fn crop(&self, padded: &[T]) -> Plane {
-        let (h, w) = (self.geom.y.n, self.geom.x.n);
-        let (oy, ox, pw) = (self.geom.y.off, self.geom.x.off, self.geom.x.padded);
-        Array2::from_shape_fn((h, w), |(i, j)| padded[(i + oy) * pw + j + ox].to_f32())
-    }
-
     /// Blurs a frame: pads it (mirror and fade into its mean; nothing for
-    /// [`Boundary::Circular`]), applies `A` and crops.
+    /// [`Boundary::Periodic`]), applies `A` and crops.
     ///
     /// # Panics
     /// If `plane` is not of the field's frame shape.
@@ -351,11 +322,57 @@ impl<T: Real> SpaceVariantBlur<T> {
             (self.geom.y.n, self.geom.x.n),
             "plane shape differs from the frame"
         );
-        let x = self.pad(plane, mean(plane) as f32);
+        let x = self.geom.pad(plane, mean(plane) as f32);
         let mut y = vec![T::zero(); x.len()];
         self.apply(&x, &mut y);
-        self.crop(&y)
+        self.geom.crop(&y)
     }
+}
+
+impl<T: Real> BlurOperator<T> for SpaceVariantBlur<T> {
+    fn geometry(&self) -> &Geometry {
+        &self.geom
+    }
+
+    fn forward(&self, x: &[T], out: &mut [T]) {
+        self.apply(x, out);
+    }
+
+    fn adjoint(&self, y: &[T], out: &mut [T]) {
+        SpaceVariantBlur::adjoint(self, y, out);
+    }
+
+    fn fourier(&self) -> &FourierSolve<T> {
+        &self.fourier
+    }
+
+    fn is_shift_invariant(&self) -> bool {
+        self.uniform
+    }
+}
+
+/// The Fourier solve with `mean_k |H_k|^2` over the field's cells on the
+/// `ph x pw` grid (each distinct kernel transformed once): for a constant
+/// field the exact solve of its one kernel.
+fn mean_power_solve<T: Real>(field: &KernelField, ph: usize, pw: usize) -> FourierSolve<T> {
+    let fft = Fft2::<T>::new(ph, pw);
+    let mut h2 = vec![T::zero(); ph * fft.half_width()];
+    let mut distinct: Vec<(&Kernel, usize)> = Vec::new();
+    for k in field.kernels() {
+        match distinct.iter_mut().find(|(d, _)| *d == k) {
+            Some((_, c)) => *c += 1,
+            None => distinct.push((k, 1)),
+        }
+    }
+    let total = field.kernels().len() as f64;
+    for (k, count) in distinct {
+        let tf = transfer_function(&fft, k.array().view());
+        let wgt = T::of64(count as f64 / total);
+        h2.par_iter_mut()
+            .zip(tf.as_slice().par_iter())
+            .for_each(|(a, c)| *a += wgt * c.norm_sqr());
+    }
+    FourierSolve::new(fft, h2)
 }
 
 /// `(grid column, patch column)` pairs for adding a patch's linear

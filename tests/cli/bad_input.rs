@@ -12,12 +12,10 @@
 //! Tests marked `#[ignore = "pending: ..."]` fail today because of the
 //! command they exercise; the reason says what is wrong.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 use ipsf::core::Limits;
 use ipsf::core::io::read_image;
 

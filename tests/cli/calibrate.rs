@@ -5,14 +5,11 @@
 //! `examples/real/run.sh` (target -> the simulated camera's shot ->
 //! calibrate -> deblur -> metrics), run as written.
 
-#[path = "../crates/ipsf-calib/tests/common/mod.rs"]
-mod camera;
-
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
+use crate::camera::{Aberration, Capture, View};
 use assert_cmd::Command;
-use camera::{Aberration, Capture, View};
 use ipsf::calib::Target;
 use ipsf::core::io::{SampleFormat, WriteOptions, read_image, read_kernel, write_image};
 use ipsf::core::{Image, Limits, Plane};
@@ -65,8 +62,8 @@ fn shot(target: &Target, px_per_cell: f64, frame: (usize, usize), path: &Path) {
         target_centre: (0.5 * (wc - 1.0), 0.5 * (hc - 1.0)),
     };
     let n = 25;
-    let scene = camera::render_scene(target, &view, w, h, n / 2, 0.6);
-    let z = camera::convolve_valid(&scene, &ABERRATION.kernel(n, (0.0, 0.0)));
+    let scene = crate::camera::render_scene(target, &view, w, h, n / 2, 0.6);
+    let z = crate::camera::convolve_valid(&scene, &ABERRATION.kernel(n, (0.0, 0.0)));
     let cap = Capture {
         full_well_e: 8000.0,
         read_sigma: 0.002,
@@ -75,7 +72,7 @@ fn shot(target: &Target, px_per_cell: f64, frame: (usize, usize), path: &Path) {
         overexpose: 1.0,
         seed: 3,
     };
-    let stored = camera::expose(&z, &cap);
+    let stored = crate::camera::expose(&z, &cap);
     let _ = write_image(
         path,
         &Image::gray(stored),
@@ -190,9 +187,9 @@ fn calibrate_recovers_the_simulated_kernel_and_reports_json() {
     assert_eq!(est.dim(), (25, 25));
     assert!((est.sum() - 1.0).abs() < 1e-9 && est.iter().all(|&v| v >= 0.0));
     // Against the simulated camera's kernel, translation removed.
-    let c_est = camera::centroid(&est);
-    let c_true = camera::centroid(&ABERRATION.kernel(25, (0.0, 0.0)));
-    let (_, l1) = camera::align(&est, (c_est.0 - c_true.0, c_est.1 - c_true.1), |e| {
+    let c_est = crate::camera::centroid(&est);
+    let c_true = crate::camera::centroid(&ABERRATION.kernel(25, (0.0, 0.0)));
+    let (_, l1) = crate::camera::align(&est, (c_est.0 - c_true.0, c_est.1 - c_true.1), |e| {
         ABERRATION.kernel(25, e)
     });
     assert!(l1 < 0.10, "L1 {l1}");
