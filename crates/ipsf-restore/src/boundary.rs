@@ -78,8 +78,25 @@ impl std::str::FromStr for Boundary {
 /// weight `1 - w` goes to the fill constant.
 #[derive(Clone, Copy, Debug)]
 pub struct Tap {
+    /// The mirrored sample (half-sample symmetric).
     pub idx: u32,
     pub w: f32,
+    /// The point reflection `2 x[edge] - x[odd]` about the nearer edge
+    /// sample (whole-sample antisymmetric: a linear extrapolation across the
+    /// edge); `edge = odd = idx` inside the image.
+    pub edge: u32,
+    pub odd: u32,
+}
+
+impl Tap {
+    fn inside(i: usize) -> Self {
+        Tap {
+            idx: i as u32,
+            w: 1.0,
+            edge: i as u32,
+            odd: i as u32,
+        }
+    }
 }
 
 /// Padding of one axis.
@@ -102,12 +119,7 @@ impl AxisPad {
             n,
             padded: n,
             off: 0,
-            taps: (0..n)
-                .map(|i| Tap {
-                    idx: i as u32,
-                    w: 1.0,
-                })
-                .collect(),
+            taps: (0..n).map(Tap::inside).collect(),
         }
     }
 
@@ -135,23 +147,25 @@ impl AxisPad {
         let taps = (0..padded)
             .map(|q| {
                 if q >= off && q < off + n {
-                    return Tap {
-                        idx: (q - off) as u32,
-                        w: 1.0,
-                    };
+                    return Tap::inside(q - off);
                 }
                 // Distance past the end edge (circularly) and before the start edge.
                 let after = (q + padded - off - n) % padded;
                 let before = g - 1 - after;
+                let last = n as i64 - 1;
                 if after <= before {
                     Tap {
                         idx: mirror_index(n as i64 + after as i64, n) as u32,
                         w: weight(after),
+                        edge: last as u32,
+                        odd: (last - 1 - after as i64).clamp(0, last) as u32,
                     }
                 } else {
                     Tap {
                         idx: mirror_index(-1 - before as i64, n) as u32,
                         w: weight(before),
+                        edge: 0,
+                        odd: (1 + before as i64).clamp(0, last) as u32,
                     }
                 }
             })
@@ -202,18 +216,31 @@ impl Geometry {
     /// Writes padded row `q` of `plane` (row-major `h x w`) into `row`, with
     /// fill constant `c`.
     pub fn fill_row<T: Real>(&self, plane: &[f32], c: f32, q: usize, row: &mut [T]) {
+        self.fill_row_with(plane, c, q, row, false);
+    }
+
+    /// [`Geometry::fill_row`] with the point reflection (`2 x[edge] -
+    /// x[odd]`, a linear extrapolation across each edge) instead of the
+    /// mirror, faded the same way: the starting extension of an unknown
+    /// boundary, which keeps the image's gradient across the frame's edge
+    /// (the mirror sets it to zero there).
+    pub fn fill_row_odd<T: Real>(&self, plane: &[f32], c: f32, q: usize, row: &mut [T]) {
+        self.fill_row_with(plane, c, q, row, true);
+    }
+
+    fn fill_row_with<T: Real>(&self, plane: &[f32], c: f32, q: usize, row: &mut [T], odd: bool) {
         let (w, offx) = (self.x.n, self.x.off);
         let ty = self.y.taps[q];
-        let src = &plane[ty.idx as usize * w..(ty.idx as usize + 1) * w];
+        let line = |i: u32| &plane[i as usize * w..(i as usize + 1) * w];
         let img = &mut row[offx..offx + w];
-        if ty.w == 1.0 {
-            for (d, &s) in img.iter_mut().zip(src) {
-                *d = T::of32(s);
+        let (a, b) = (ty.w, (1.0 - ty.w) * c);
+        if !odd || ty.edge == ty.odd {
+            for (d, &s) in img.iter_mut().zip(line(ty.idx)) {
+                *d = T::of32(a * s + b);
             }
         } else {
-            let (a, b) = (ty.w, (1.0 - ty.w) * c);
-            for (d, &s) in img.iter_mut().zip(src) {
-                *d = T::of32(a * s + b);
+            for ((d, &e), &o) in img.iter_mut().zip(line(ty.edge)).zip(line(ty.odd)) {
+                *d = T::of32(a * (2.0 * e - o) + b);
             }
         }
         let cy = T::of32(c);
@@ -221,7 +248,11 @@ impl Geometry {
             if q >= offx && q < offx + w {
                 continue;
             }
-            let v = row[offx + t.idx as usize];
+            let v = if odd {
+                T::of64(2.0) * row[offx + t.edge as usize] - row[offx + t.odd as usize]
+            } else {
+                row[offx + t.idx as usize]
+            };
             row[q] = T::of32(t.w) * v + T::of32(1.0 - t.w) * cy;
         }
     }

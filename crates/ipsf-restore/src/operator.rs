@@ -203,8 +203,16 @@ impl<T: Real> DataTerm<T> {
     ) -> Self {
         let frame = geom.frame_shape();
         assert_eq!(plane.dim(), frame, "plane shape differs from the frame");
-        let y = geom.pad(plane, fill);
         let masked = boundary == Boundary::Unknown && geom.padded_shape() != frame;
+        // Where the surroundings are unknown the extension is only the
+        // solve's start: the point reflection, which continues the frame's
+        // gradients across its edge (the mirror stops them, and the sparse
+        // prior keeps a zero gradient it starts from).
+        let y = if masked {
+            geom.pad_odd(plane, fill)
+        } else {
+            geom.pad(plane, fill)
+        };
         let m = if masked || weights.is_some() || saturated.is_some() {
             let outside = if masked { T::zero() } else { T::one() };
             Some(geom.frame_weights(weights, outside))
@@ -275,13 +283,27 @@ impl Geometry {
     /// The frame `plane` extended to the padded grid (row-major, working
     /// precision) by this geometry's padding, with far constant `fill`.
     pub fn pad<T: Real>(&self, plane: &Plane, fill: f32) -> Vec<T> {
+        self.pad_with(plane, fill, false)
+    }
+
+    /// [`Geometry::pad`] with the point reflection across each edge
+    /// ([`Geometry::fill_row_odd`]) instead of the mirror.
+    pub fn pad_odd<T: Real>(&self, plane: &Plane, fill: f32) -> Vec<T> {
+        self.pad_with(plane, fill, true)
+    }
+
+    fn pad_with<T: Real>(&self, plane: &Plane, fill: f32, odd: bool) -> Vec<T> {
         let data = plane.as_standard_layout();
         let data = data.as_slice().expect("standard layout");
         let (ph, pw) = self.padded_shape();
         let mut out = vec![T::zero(); ph * pw];
-        out.par_chunks_mut(pw)
-            .enumerate()
-            .for_each(|(q, row)| self.fill_row(data, fill, q, row));
+        out.par_chunks_mut(pw).enumerate().for_each(|(q, row)| {
+            if odd {
+                self.fill_row_odd(data, fill, q, row)
+            } else {
+                self.fill_row(data, fill, q, row)
+            }
+        });
         out
     }
 
