@@ -466,6 +466,7 @@ def deblur(
     velocity_mm_per_s: Optional[tuple] = None,
     motion_aware: bool = False,
     return_report: bool = False,
+    clip: bool = True,
 ):
     """Deblurs a photograph (``ipsf deblur``): the same pipeline, the same numbers.
 
@@ -504,11 +505,13 @@ def deblur(
     30); ``boundary`` is ``"unknown"`` (the scene goes on beyond the frame:
     those pixels are unknowns of the solve; the default, except for Wiener,
     whose closed form runs on ``"reflect"``), ``"reflect"`` (mirror and fade,
-    taken as data) or ``"periodic"``.
+    taken as data) or ``"periodic"``. ``clip=False`` (``--no-clip``) keeps
+    values outside [0, 1] in the returned array.
     ``noise_weights=True`` (with the noise fitted, sparse-prior methods)
     weights each pixel's data by its own fitted noise level instead of one
-    RMS sigma per channel (``--noise-weights``: a little better on shot
-    noise, about five times slower).
+    RMS sigma per channel (``--noise-weights``: +0.1 to 0.2 dB on shot
+    noise, five conjugate-gradient steps per iteration, several times
+    slower).
 
     A known image motion replaces the static kernel by the moving-point IPSF
     of each region's motion (``radius`` or ``camera`` give the blur radius
@@ -537,7 +540,7 @@ def deblur(
         else:
             k_arr = _float_kernel(kernel)
     for name, flag in (("return_report", return_report), ("noise_weights", noise_weights),
-                       ("motion_aware", motion_aware)):
+                       ("motion_aware", motion_aware), ("clip", clip)):
         if not isinstance(flag, (bool, np.bool_)):
             raise TypeError(f"{name}: expected a bool, got {type(flag).__name__}")
     if motion_aware:
@@ -556,7 +559,7 @@ def deblur(
         _text("boundary", boundary), bool(noise_weights),
         _numbers("velocity_px_per_s", velocity_px_per_s, 2), _real("exposure_s", exposure_s),
         _motion_map("mu_map", mu_map), _motion_map("angle_map", angle_map),
-        _numbers("velocity_mm_per_s", velocity_mm_per_s, 3))
+        _numbers("velocity_mm_per_s", velocity_mm_per_s, 3), bool(clip))
     _warn_lines(lines)
     if isinstance(img, np.ndarray) and img.dtype.itemsize == 8:
         out = out.astype(np.float64)

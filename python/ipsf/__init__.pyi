@@ -66,6 +66,7 @@ def deblur(
     velocity_mm_per_s: Optional[Tuple[float, float, float]] = None,
     motion_aware: bool = False,
     return_report: Literal[False] = False,
+    clip: bool = True,
 ) -> np.ndarray: ...
 @overload
 def deblur(
@@ -95,6 +96,7 @@ def deblur(
     velocity_mm_per_s: Optional[Tuple[float, float, float]] = None,
     motion_aware: bool = False,
     return_report: Literal[True],
+    clip: bool = True,
 ) -> Tuple[np.ndarray, dict[str, Any]]: ...
 def read_image(path: PathLike, transfer: str = "linear") -> npt.NDArray[np.float32]: ...
 def write_image(path: PathLike, array: ArrayLike, transfer: str = "linear") -> None: ...

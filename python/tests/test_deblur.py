@@ -41,6 +41,10 @@ def _capture(n=96, colour=False):
         (dict(method="tv", noise_sigma=0.01), ["--method", "tv", "--noise-sigma", "0.01"]),
         (dict(method="richardson-lucy", iterations=5), ["--method", "richardson-lucy", "--iterations", "5"]),
         (dict(nsr=1e-3, boundary="circular"), ["--nsr", "1e-3", "--boundary", "circular"]),
+        (dict(nsr=1e-3, boundary="periodic"), ["--nsr", "1e-3", "--boundary", "periodic"]),
+        (dict(nsr=1e-3, boundary="unknown"), ["--nsr", "1e-3", "--boundary", "unknown"]),
+        (dict(noise_sigma=0.005, boundary="reflect"), ["--noise-sigma", "0.005", "--boundary", "reflect"]),
+        (dict(noise_sigma=0.005, clip=False), ["--noise-sigma", "0.005", "--no-clip"]),
         (dict(method="bm3d", noise_sigma=0.005), ["--method", "bm3d", "--noise-sigma", "0.005"]),
     ],
 )
@@ -148,3 +152,23 @@ def test_bm3d_beats_the_default_on_a_photograph():
                                                     saturation="none")[c])
                  for m in ["bm3d", "hyper-laplacian"]}
         assert score["bm3d"] >= score["hyper-laplacian"] + 1.0, (name, score)
+
+
+def test_clip_false_keeps_a_highlight_above_full_scale():
+    """A window at 3 x full scale, blurred and clipped at 1: with the clipped
+    pixels as lower bounds the solve puts it above 1; ``clip=False`` keeps
+    that in the returned array, the default clips to [0, 1]."""
+    n = 96
+    k = ipsf.kernel(radius=4)
+    scene = np.full((n, n), 0.3)
+    scene[40:56, 40:56] = 3.0
+    pad = np.zeros((n, n))
+    c = k.shape[0] // 2
+    pad[: k.shape[0], : k.shape[1]] = k
+    pad = np.roll(pad, (-c, -c), axis=(0, 1))
+    blurred = np.fft.irfft2(np.fft.rfft2(scene) * np.fft.rfft2(pad), s=(n, n))
+    capture = np.minimum(blurred, 1.0).astype(np.float32)
+    free = ipsf.deblur(capture, k, noise_sigma=0.002, clip=False)
+    clipped = ipsf.deblur(capture, k, noise_sigma=0.002)
+    assert free.max() > 1.2
+    assert clipped.max() <= 1.0

@@ -113,10 +113,15 @@ pub struct Args {
     pub noise_sigma: Option<f64>,
     /// With the noise fitted: weight each pixel's data by its own noise
     /// level (shot noise grows with the signal) instead of one RMS sigma per
-    /// channel. Sparse-prior methods only; slower (about 5x), +0.1 to 0.3 dB
-    /// on shot-noise captures.
+    /// channel. Sparse-prior methods only; slower (five conjugate-gradient
+    /// steps per iteration), +0.1 to 0.2 dB on shot-noise captures.
     #[arg(long)]
     pub noise_weights: bool,
+    /// Keep values outside [0, 1] in the output (a float .npy or .tif keeps
+    /// them; 8/16-bit files clip when written). By default the result is
+    /// clipped to [0, 1] and the count reported.
+    #[arg(long)]
+    pub no_clip: bool,
     /// Richardson-Lucy iterations (>= 1). By default, 30.
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub iterations: Option<i64>,
@@ -348,6 +353,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         boundary: args.boundary,
         out_transfer,
         noise_weights: args.noise_weights,
+        clip: !args.no_clip,
     };
     let bar = (method.kind() != MethodKind::Wiener)
         .then(|| crate::cmd::progress::bar(0, "deblurring [{bar:30}] {pos}/{len} {elapsed}"));

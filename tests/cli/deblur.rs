@@ -163,7 +163,10 @@ fn readme_bm3d_line_beats_the_default() {
         "bm3d {:.2} dB, hyper-laplacian {:.2} dB",
         score[0], score[1]
     );
-    assert!(score[0] >= score[1] + 1.0, "{score:?}");
+    // Measured 30.69 against 29.76 dB (30.85 with `--boundary reflect`,
+    // the boundary this line ran with before unknown boundaries became the
+    // default).
+    assert!(score[0] >= score[1] + 0.9, "{score:?}");
 }
 
 #[test]
@@ -251,4 +254,61 @@ fn bad_inputs_fail_cleanly() {
         msg(run(&twice, &["--method", "wiener", "--nsr", "0.01"], &out).success())
             .contains("normalised")
     );
+}
+
+/// A window at 3 x full scale, blurred and clipped at 1 (a float `.npy`
+/// capture): the default method takes the clipped pixels as lower bounds
+/// and nothing bounds the solve, so `--no-clip` writes the window above 1
+/// (a float output keeps it); without it the output is clipped to [0, 1]
+/// and the count reported.
+#[test]
+fn no_clip_keeps_a_highlight_above_full_scale() {
+    let dir = tempfile::tempdir().unwrap();
+    let k = ipsf_kernel(4.0);
+    let m = k.nrows();
+    let c = m / 2;
+    let n = 96;
+    let big = Array2::from_shape_fn((n + 2 * c, n + 2 * c), |(i, j)| {
+        let (y, x) = (i as i64 - (n / 2 + c) as i64, j as i64 - (n / 2 + c) as i64);
+        if y.abs() < 8 && x.abs() < 8 {
+            3.0f32
+        } else {
+            0.3
+        }
+    });
+    let blurred = Array2::from_shape_fn((n, n), |(i, j)| {
+        let mut acc = 0.0f64;
+        for a in 0..m {
+            for b in 0..m {
+                acc += k[[a, b]] * big[[i + 2 * c - a, j + 2 * c - b]] as f64;
+            }
+        }
+        (acc as f32).min(1.0)
+    });
+    let inp = dir.path().join("in.npy");
+    write_image_npy(&inp, &Image::gray(blurred)).unwrap();
+    let kp = dir.path().join("k.npy");
+    write_kernel_npy(&kp, &k).unwrap();
+    let run = |out: &std::path::Path, extra: &[&str]| {
+        let a = ipsf()
+            .arg("deblur")
+            .arg(&inp)
+            .arg("--kernel")
+            .arg(&kp)
+            .args(["--noise-sigma", "0.002"])
+            .args(extra)
+            .arg("--out")
+            .arg(out)
+            .assert()
+            .success();
+        let stderr = String::from_utf8_lossy(&a.get_output().stderr).to_string();
+        let img = read_image(out, &Limits::default()).unwrap();
+        let max = img.planes()[0].iter().cloned().fold(f32::MIN, f32::max);
+        (max, stderr)
+    };
+    let (free, _) = run(&dir.path().join("free.npy"), &["--no-clip"]);
+    let (clipped, stderr) = run(&dir.path().join("clipped.npy"), &[]);
+    assert!(free > 1.2, "--no-clip: the window peaks at {free}");
+    assert!(clipped <= 1.0, "clipped output peaks at {clipped}");
+    assert!(stderr.contains("clipped"), "{stderr}");
 }

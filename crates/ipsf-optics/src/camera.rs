@@ -16,7 +16,7 @@
 //! depths are in focus early, far depths late.
 //! - Levin capture: the camera moves sideways so that the image moves by
 //!   `-(S / T) t^2` pixels along x, where `S` is the largest tracked speed in
-//!   px/s (with `T = 1` this is DESIGN's `x_c(t) = a t^2`, `a = S`).
+//!   px/s (with `T = 1` this is `x_c(t) = a t^2` of docs/CONVENTIONS.md, `a = S`).
 
 use std::path::Path;
 

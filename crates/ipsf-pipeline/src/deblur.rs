@@ -35,10 +35,14 @@ pub struct DeblurRequest {
     pub out_transfer: Option<Transfer>,
     /// With the noise fitted and the sparse prior: weight each pixel's data
     /// by its own noise level ([`noise::weights`]) instead of one RMS sigma
-    /// for the channel. Measured +0.1 to +0.3 dB on shot-noise captures, at
-    /// about five times the time (conjugate-gradient steps in every
-    /// x-step). By default off.
+    /// for the channel. Measured +0.09 and +0.21 dB on shot-noise captures
+    /// (full wells 8,000 and 4,000 e-), five conjugate-gradient steps in
+    /// every x-step ([`ipsf_restore::CgPolicy::WEIGHTED`]). By default off.
     pub noise_weights: bool,
+    /// Clip the result to `[0, 1]` before encoding. By default on; off
+    /// (`--no-clip`), a float output keeps values above 1 (a clipped
+    /// highlight deblurred above full scale) and below 0.
+    pub clip: bool,
 }
 
 impl DeblurRequest {
@@ -52,6 +56,7 @@ impl DeblurRequest {
             boundary: None,
             out_transfer: None,
             noise_weights: false,
+            clip: true,
         }
     }
 }
@@ -386,7 +391,7 @@ pub fn deblur_photo(
         }
     }
     let mut out = Image::from_planes(planes);
-    let clipped = out.clip_to_unit();
+    let clipped = if req.clip { out.clip_to_unit() } else { 0 };
     let out_transfer = req.out_transfer.unwrap_or(photo.transfer);
     out_transfer.encode_image(&mut out);
     let values = (image.height() * image.width() * channels) as u64;

@@ -352,8 +352,11 @@ fn estimated_noise_loses_little_against_the_true_sigma() {
 }
 
 /// Per-pixel noise weights (`DeblurRequest::noise_weights`) beat one RMS
-/// sigma per channel on shot-noise captures: measured +0.16 and +0.17 dB at
-/// full wells of 4,000 and 8,000 e-.
+/// sigma per channel on shot-noise captures: measured +0.21 and +0.09 dB at
+/// full wells of 4,000 and 8,000 e- (26.96 vs 26.75, 27.90 vs 27.81 dB).
+/// With the frame's edge as unknowns started from the point reflection the
+/// RMS-sigma run gained more than the weighted one (the gains were +0.16
+/// and +0.17 dB with the mirrored start), so the bound is +0.05 dB.
 #[test]
 fn noise_weights_beat_the_rms_sigma_on_shot_noise() {
     let n = 256;
@@ -377,7 +380,7 @@ fn noise_weights_beat_the_rms_sigma_on_shot_noise() {
         eprintln!(
             "full well {fw}, read {rn}: RMS sigma {rms:.2} dB, noise weights {weighted:.2} dB"
         );
-        assert!(weighted >= rms + 0.1, "{weighted:.2} vs {rms:.2} dB");
+        assert!(weighted >= rms + 0.05, "{weighted:.2} vs {rms:.2} dB");
     }
 }
 

@@ -105,7 +105,7 @@ type Deblurred<'py> = (Bound<'py, PyArrayDyn<f32>>, String, Vec<String>);
     camera=None, depth_mm=None, camera_crop=None, transfer="linear", out_transfer=None,
     saturation=None, method=None, nsr=None, noise_sigma=None, iterations=None, boundary=None,
     noise_weights=false, velocity_px_per_s=None, exposure_s=None, mu_map=None, angle_map=None,
-    velocity_mm_per_s=None
+    velocity_mm_per_s=None, clip=true
 ))]
 #[allow(clippy::too_many_arguments)]
 fn deblur<'py>(
@@ -134,6 +134,7 @@ fn deblur<'py>(
     mu_map: Option<&Bound<'py, PyAny>>,
     angle_map: Option<&Bound<'py, PyAny>>,
     velocity_mm_per_s: Option<[f64; 3]>,
+    clip: bool,
 ) -> PyResult<Deblurred<'py>> {
     let image = ImageArg::extract(image, "image")?;
     // Every parameter first: nothing is copied for a call that fails here.
@@ -288,6 +289,7 @@ fn deblur<'py>(
         req.boundary = boundary;
         req.out_transfer = out_transfer;
         req.noise_weights = noise_weights;
+        req.clip = clip;
         let (out, report) = deblur_photo(&photo, &req, &|_, _| {}).map_err(py_names)?;
         let json =
             serde_json::to_string(&report).map_err(|e| Error::invalid("report", e.to_string()))?;

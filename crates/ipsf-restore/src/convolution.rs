@@ -9,7 +9,7 @@ use ndarray::Array2;
 use crate::boundary::{Boundary, Geometry};
 use crate::kernel::Kernel;
 use crate::nsr::Nsr;
-use crate::operator::{BlurOperator, FourierSolve, power};
+use crate::operator::{BlurOperator, FourierSolve, Reg, power};
 
 /// One kernel on one padded grid (image shape, boundary, gap): the padding
 /// geometry, the FFT plan, the kernel's transfer function and the exact
@@ -176,5 +176,40 @@ impl<T: Real> BlurOperator<T> for Convolution<T> {
 
     fn is_shift_invariant(&self) -> bool {
         true
+    }
+
+    fn solve_data(
+        &self,
+        u: &[T],
+        g_row: &(dyn Fn(usize, &mut [T]) + Sync),
+        c: T,
+        reg: Reg<T>,
+        out: &mut [T],
+    ) {
+        let fft = self.fft();
+        let h = fft.height();
+        let mut us = fft.spectrum();
+        fft.forward_slice(u, &mut us);
+        let (us, tf, h2) = (us.as_slice(), self.tf.as_slice(), self.fourier.h2());
+        let mut spec = fft.spectrum();
+        fft.filter(
+            g_row,
+            |j0, data| {
+                for (b, col) in data.chunks_exact_mut(h).enumerate() {
+                    let v = j0 + b;
+                    let base = v * h;
+                    for (k, d) in col.iter_mut().enumerate() {
+                        let i = base + k;
+                        let num = tf[i].conj() * us[i] + *d * c;
+                        let den = h2[i] + reg.symbol(self.fourier.lap(k, v));
+                        *d = if den > T::zero() { num / den } else { num };
+                    }
+                }
+            },
+            &mut spec,
+            self.fourier.full(),
+            out,
+            |v| v,
+        );
     }
 }

@@ -50,6 +50,31 @@ pub trait BlurOperator<T: Real>: Sync {
 
     /// Whether `H` is one kernel, so that [`BlurOperator::fourier`] is exact.
     fn is_shift_invariant(&self) -> bool;
+
+    /// `out = (|H|^2 + R)^-1 (H^T u + c g)` by the Fourier solve: the
+    /// half-quadratic x-step with the data `u` (exact where
+    /// [`BlurOperator::is_shift_invariant`]); `g_row(i, row)` writes row
+    /// `i` of `g` (so that `g`, a divergence, is formed inside the
+    /// transform's row pass). One kernel fuses `H^T` into the solve (two
+    /// forward transforms and one inverse).
+    fn solve_data(
+        &self,
+        u: &[T],
+        g_row: &(dyn Fn(usize, &mut [T]) + Sync),
+        c: T,
+        reg: Reg<T>,
+        out: &mut [T],
+    ) {
+        let w = self.geometry().padded_shape().1;
+        let mut b = vec![T::zero(); u.len()];
+        self.adjoint(u, &mut b);
+        b.par_chunks_mut(w).enumerate().for_each(|(i, row)| {
+            let mut g = vec![T::zero(); w];
+            g_row(i, &mut g);
+            row.iter_mut().zip(&g).for_each(|(bv, &gv)| *bv += c * gv);
+        });
+        self.fourier().solve(&b, T::one(), reg, out);
+    }
 }
 
 /// The quadratic regulariser `R` of a normal equation `(H^T M H + R) x = b`:
@@ -76,7 +101,7 @@ impl<T: Real> Reg<T> {
 
     /// The symbol of `R` at `(u, v)` given `ly[u] + lx[v]`.
     #[inline]
-    fn symbol(self, lap: T) -> T {
+    pub(crate) fn symbol(self, lap: T) -> T {
         match self {
             Reg::Identity(c) => c,
             Reg::Laplacian(k) => k * lap,
@@ -131,7 +156,7 @@ impl<T: Real> FourierSolve<T> {
         self.ly[u] + self.lx[v]
     }
 
-    fn full(&self) -> Crop {
+    pub(crate) fn full(&self) -> Crop {
         Crop {
             row0: 0,
             col0: 0,

@@ -10,7 +10,7 @@ use ipsf_core::fft::Real;
 use rayon::prelude::*;
 
 use crate::operator::{BlurOperator, DataTerm, Reg};
-use crate::sparse::{Shrink, SparseParams, divergence_t, shrink_gradients};
+use crate::sparse::{Shrink, SparseParams, divergence_row, divergence_t, shrink_gradients};
 use crate::stats::dot;
 
 /// How an x-step of the sparse prior is solved where the Fourier solve is
@@ -47,11 +47,12 @@ impl CgPolicy {
         tolerance: 1e-3,
     };
 
-    /// One kernel with data weights or saturated pixels: three steps per
-    /// x-step, so that only the weighted pixels constrain `x`.
+    /// One kernel with data weights or saturated pixels: five steps per
+    /// x-step, so that only the weighted pixels constrain `x` (three gave
+    /// noise weights +0.07 dB over one RMS sigma, five +0.09 to +0.21 dB).
     pub const WEIGHTED: CgPolicy = CgPolicy {
-        first_steps: 3,
-        steps: 3,
+        first_steps: 5,
+        steps: 5,
         tolerance: 1e-3,
     };
 
@@ -239,8 +240,14 @@ pub fn sparse_prior<T: Real>(
     let (ph, pw) = op.geometry().padded_shape();
     let n = ph * pw;
     let invariant = op.is_shift_invariant();
-    let mut hty = vec![T::zero(); n];
-    data_rhs(op, data, &mut hty);
+    // H^T M y: the exact x-step's and the conjugate-gradient steps' data
+    // (not needed by the re-predicting solve alone).
+    let cg_steps = !invariant || policy.first_steps > 0 || policy.steps > 0;
+    let mut hty = Vec::new();
+    if data.is_full() || cg_steps {
+        hty = vec![T::zero(); n];
+        data_rhs(op, data, &mut hty);
+    }
     let s = data_scale(data, op);
     let zeros = || vec![T::zero(); n];
     let (mut wx, mut wy, mut dtw, mut b) = (zeros(), zeros(), zeros(), zeros());
@@ -248,14 +255,11 @@ pub fn sparse_prior<T: Real>(
     let mut cg = (!data.is_full() || !invariant).then(|| Cg::new(n));
     // One kernel, masked data: the re-predicted observation and H^T of it.
     let repredict = invariant && !data.is_full();
-    let (mut u, mut htu, mut hx) = if repredict {
-        (data.y.clone(), zeros(), zeros())
+    let (mut u, mut hx) = if repredict {
+        (data.y.clone(), zeros())
     } else {
-        (Vec::new(), Vec::new(), Vec::new())
+        (Vec::new(), Vec::new())
     };
-    if repredict {
-        op.adjoint(&u, &mut htu);
-    }
     let betas = p.betas();
     let total = betas.len() * p.inner_iterations;
     let mut done = 0;
@@ -268,20 +272,29 @@ pub fn sparse_prior<T: Real>(
                 break 'outer;
             }
             shrink_gradients(x, ph, pw, &shrink, &mut wx, &mut wy);
-            divergence_t(&wx, &wy, ph, pw, &mut dtw);
             let steps = if done == 0 {
                 policy.first_steps
             } else {
                 policy.steps
             };
-            if invariant {
-                // The Fourier solve of the (re-predicted) data: exact with
-                // every pixel observed.
-                let data_term = if repredict { &htu } else { &hty };
+            if repredict {
+                // The Fourier solve of the re-predicted data, D^T w formed
+                // row by row inside the transform.
+                let g_row = |i: usize, row: &mut [T]| divergence_row(&wx, &wy, ph, pw, i, row);
+                op.solve_data(&u, &g_row, kappa, reg, x);
+                if cg_steps {
+                    divergence_t(&wx, &wy, ph, pw, &mut dtw);
+                }
+            } else if invariant {
+                divergence_t(&wx, &wy, ph, pw, &mut dtw);
+                // Every pixel observed: the exact x-step.
                 b.par_iter_mut()
-                    .zip(data_term.par_iter().zip(dtw.par_iter()))
+                    .zip(hty.par_iter().zip(dtw.par_iter()))
                     .for_each(|(bv, (&a, &d))| *bv = a + kappa * d);
                 op.fourier().solve(&b, T::one(), reg, x);
+            }
+            if !invariant {
+                divergence_t(&wx, &wy, ph, pw, &mut dtw);
             }
             if let Some(cg) = cg.as_mut().filter(|_| !invariant || steps > 0) {
                 // (H^T M H + kappa D^T D) x = H^T M y + kappa D^T w.
@@ -297,7 +310,7 @@ pub fn sparse_prior<T: Real>(
                     hx = zeros();
                 }
                 op.forward(x, &mut hx);
-                if data.update_active_set(&hx) {
+                if data.update_active_set(&hx) && !hty.is_empty() {
                     data_rhs(op, data, &mut hty);
                 }
                 if repredict {
@@ -307,7 +320,6 @@ pub fn sparse_prior<T: Real>(
                     u.par_iter_mut()
                         .zip(data.y.par_iter().zip(m.par_iter().zip(hx.par_iter())))
                         .for_each(|(uv, (&yv, (&mv, &k)))| *uv = mv * yv + (T::one() - mv) * k);
-                    op.adjoint(&u, &mut htu);
                 }
             }
             progress(done, total);

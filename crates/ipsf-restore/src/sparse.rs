@@ -206,16 +206,28 @@ pub(crate) fn shrink_gradients<T: Real>(
 
 /// `out = Dx^T gx + Dy^T gy` for circular forward differences `D`.
 pub(crate) fn divergence_t<T: Real>(gx: &[T], gy: &[T], h: usize, w: usize, out: &mut [T]) {
-    out.par_chunks_mut(w).enumerate().for_each(|(i, row)| {
-        let rx = &gx[i * w..(i + 1) * w];
-        let up = (i + h - 1) % h;
-        let ry = &gy[i * w..(i + 1) * w];
-        let ryu = &gy[up * w..(up + 1) * w];
-        for j in 0..w {
-            let left = rx[if j == 0 { w - 1 } else { j - 1 }];
-            row[j] = left - rx[j] + ryu[j] - ry[j];
-        }
-    });
+    out.par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(i, row)| divergence_row(gx, gy, h, w, i, row));
+}
+
+/// Row `i` of [`divergence_t`].
+pub(crate) fn divergence_row<T: Real>(
+    gx: &[T],
+    gy: &[T],
+    h: usize,
+    w: usize,
+    i: usize,
+    row: &mut [T],
+) {
+    let rx = &gx[i * w..(i + 1) * w];
+    let up = (i + h - 1) % h;
+    let ry = &gy[i * w..(i + 1) * w];
+    let ryu = &gy[up * w..(up + 1) * w];
+    for j in 0..w {
+        let left = rx[if j == 0 { w - 1 } else { j - 1 }];
+        row[j] = left - rx[j] + ryu[j] - ry[j];
+    }
 }
 
 /// `out = D^T D x` (the 5-point Laplacian with the sign that makes it

@@ -299,3 +299,60 @@ fn a_cancelled_token_interrupts_the_field_solve() {
     });
     assert!(matches!(r, Err(ipsf_core::Error::Interrupted)));
 }
+
+/// Clipped pixels are lower bounds on the kernel-field path too: a window
+/// at 3 x full scale, blurred by a two-kernel field and clipped at 1. With
+/// the clipped pixels marked saturated the one-sided data term is active
+/// and lifts the window (nothing bounds the latent image inside the solve),
+/// where taking them as data pulls it below the clip level. Measured:
+/// window mean 0.999 against 0.857. (The window stays near the clip level
+/// and the ring 1-8 px around it is no better, 3.43 against 3.44 dB: the
+/// halo is the highlight issue's, not the data step's.)
+#[test]
+fn saturated_pixels_are_lower_bounds_with_a_field() {
+    use ipsf_restore::RunOptions;
+    let (h, w) = (96, 128);
+    let field = KernelField::new(
+        (h, w),
+        (1, 2),
+        vec![streak(2.0, 1.5, 13), streak(1.5, 2.0, 13)],
+    )
+    .unwrap();
+    let mut sharp = smooth_texture(h.max(w), 7)
+        .slice(s![..h, ..w])
+        .mapv(|v| 0.2 + 0.5 * v);
+    let win = (40..56, 56..72);
+    sharp.slice_mut(s![win.0.clone(), win.1.clone()]).fill(3.0);
+    let sv = SpaceVariantDeconvolver::<f32>::new(&field, Boundary::Unknown);
+    let blurred = add_noise(&sv.blur(&sharp), 0.003, 5);
+    let clipped = blurred.mapv(|v| v.min(1.0));
+    let saturated = clipped.mapv(|v| v >= 1.0);
+    let method = Method::HyperLaplacian {
+        noise: Noise::Sigma(0.003),
+    };
+    let bounded = RunOptions {
+        saturated: Some(&saturated),
+        ..RunOptions::default()
+    };
+    let lower = sv.run_with(&clipped, &method, &bounded).unwrap();
+    let as_data = sv.run(&clipped, &method, &|_, _| {}).unwrap();
+    let window_mean = |x: &Plane| x.slice(s![win.0.clone(), win.1.clone()]).mean().unwrap();
+    let ring = |x: &Plane| {
+        let (mut se, mut n) = (0.0, 0usize);
+        for ((i, j), &v) in x.indexed_iter() {
+            let dy = (win.0.start as i64 - i as i64).max(i as i64 - win.0.end as i64 + 1);
+            let dx = (win.1.start as i64 - j as i64).max(j as i64 - win.1.end as i64 + 1);
+            let d = dy.max(dx);
+            if (1..=8).contains(&d) {
+                se += ((v - sharp[[i, j]]) as f64).powi(2);
+                n += 1;
+            }
+        }
+        10.0 * (n as f64 / se).log10()
+    };
+    let (ml, md) = (window_mean(&lower), window_mean(&as_data));
+    let (rl, rd) = (ring(&lower), ring(&as_data));
+    eprintln!("window mean {ml:.3} vs {md:.3}; ring {rl:.2} vs {rd:.2} dB");
+    assert!(ml > md + 0.1, "window {ml} vs {md}");
+    assert!(rl.is_finite() && rd.is_finite());
+}

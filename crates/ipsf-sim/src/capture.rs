@@ -354,7 +354,7 @@ pub fn deblur_kernel(camera: &Camera, z_ref_mm: f64) -> Result<(Kernel, KernelIn
         }
         CaptureMode::Levin { max_speed_px_per_s } => {
             let r = camera.blur_radius_px(z_ref_mm, 0.0);
-            // DESIGN's a (px per exposure) is the camera's S T.
+            // The a of docs/CONVENTIONS.md (px per exposure) is the camera's S T.
             let k = ipsf_psf::levin(
                 &ipsf_psf::Levin {
                     max_speed_px: max_speed_px_per_s * camera.exposure_s(),

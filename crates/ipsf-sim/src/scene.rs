@@ -299,7 +299,7 @@ pub fn parse_scene(
             match (tr.direction_deg, tr.speed_px_per_s, tr.velocity_mm_per_s) {
                 (Some(a), Some(s), None) => {
                     let a = a.to_radians();
-                    // DESIGN angle convention: direction (cos a, -sin a).
+                    // The angle convention of docs/CONVENTIONS.md: direction (cos a, -sin a).
                     motion.translation_px_per_s = [s * a.cos(), -s * a.sin()];
                 }
                 (None, None, Some(v)) => motion.velocity_mm_per_s = v,

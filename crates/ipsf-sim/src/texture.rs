@@ -559,7 +559,7 @@ mod tests {
     #[test]
     fn texture_is_mirror_extended_half_sample() {
         // Elements a, b, c at x = 0, 1, 2: beyond them the texture repeats
-        // ..., b, a | a, b, c | c, b, a, a, ... (DESIGN: half-sample symmetric).
+        // ..., b, a | a, b, c | c, b, a, a, ... (half-sample symmetric, docs/CONVENTIONS.md).
         let t = Texture::new(
             Array2::from_shape_vec((1, 3), vec![1.0, 2.0, 4.0]).unwrap(),
             0.0,
