@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes the small DNG files that crates/ipsf-core/tests/dng.rs reads, and
+"""Writes the small DNG files that crates/ipsf-core/tests/all/dng.rs reads, and
 the values an independent reader gives for them.
 
 Run from the repository root, in a virtual environment with numpy and

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes the .npy, PNG and TIFF golden files used by crates/ipsf-core/tests/io.rs.
+"""Writes the .npy, PNG and TIFF golden files used by crates/ipsf-core/tests/all/io.rs.
 
 Run from the repository root (needs numpy, Pillow and tifffile; CI does not
 run this, the files are committed):

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes the JPEG files that crates/ipsf-core/tests/jpeg.rs reads, and
+"""Writes the JPEG files that crates/ipsf-core/tests/all/jpeg.rs reads, and
 what Pillow (libjpeg) decodes them to.
 
 Run from the repository root (needs numpy and Pillow; CI does not run this,

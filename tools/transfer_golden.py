@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Writes crates/ipsf-core/tests/data/transfer_golden.csv, the reference
-values that crates/ipsf-core/tests/transfer.rs checks ipsf_core::transfer
+values that crates/ipsf-core/tests/all/transfer.rs checks ipsf_core::transfer
 against (to 1e-6).
 
 Run from the repository root (needs numpy and colour-science; CI does not

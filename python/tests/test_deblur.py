@@ -138,9 +138,11 @@ def test_a_second_thread_runs_while_deblur_runs():
 def test_bm3d_beats_the_default_on_a_photograph():
     """``method="bm3d"`` on a focus-sweep capture of a photograph with a
     known sharp image (the Rust tests' fixture, tools/bm3d_golden.py: IPSF
-    R = 12 px, sigma 0.01, 160 x 160): at least 1 dB over the default
-    method on the frame less a 16 px border (measured +1.09 dB on both
-    images through the library)."""
+    R = 12 px, sigma 0.01, 160 x 160): at least 0.9 dB over the default
+    method on the frame less a 16 px border. Measured +0.93 dB (camera,
+    30.69 vs 29.76) and +0.99 dB (astronaut, 30.03 vs 29.04) with the
+    default unknown boundaries; +1.09 dB on both with the mirrored frame
+    (``boundary="reflect"``), the default before."""
     from conftest import ROOT
     data = ROOT / "crates" / "ipsf-restore" / "tests" / "data" / "bm3d"
     k = np.load(data / "k_R12.npy")
@@ -151,7 +153,7 @@ def test_bm3d_beats_the_default_on_a_photograph():
         score = {m: ipsf.psnr(sharp[c], ipsf.deblur(capture, k, method=m, noise_sigma=0.01,
                                                     saturation="none")[c])
                  for m in ["bm3d", "hyper-laplacian"]}
-        assert score["bm3d"] >= score["hyper-laplacian"] + 1.0, (name, score)
+        assert score["bm3d"] >= score["hyper-laplacian"] + 0.9, (name, score)
 
 
 def test_clip_false_keeps_a_highlight_above_full_scale():

@@ -32,7 +32,7 @@ fn seeds() -> Vec<String> {
     v
 }
 
-#[path = "support/mutate_toml.rs"]
+#[path = "../support/mutate_toml.rs"]
 mod mutate;
 use mutate::mutate_toml;
 

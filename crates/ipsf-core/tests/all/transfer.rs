@@ -5,7 +5,7 @@ use ipsf_core::transfer::Transfer;
 
 #[test]
 fn matches_colour_science_to_1e6() {
-    let text = include_str!("data/transfer_golden.csv");
+    let text = include_str!("../data/transfer_golden.csv");
     let mut n = 0;
     let mut worst = 0.0f64;
     for line in text.lines().skip(1) {

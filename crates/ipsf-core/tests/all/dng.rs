@@ -5,7 +5,6 @@
 //! which the script checked against LibRaw (rawpy 0.28.0, LibRaw 0.22.2,
 //! tests/data/dng/READER.txt) to 1e-6; bad, truncated, unsupported and
 //! over-limit files give one-line errors.
-#![cfg(feature = "dng")]
 
 use std::path::{Path, PathBuf};
 
