@@ -32,7 +32,10 @@
 //! [`Boundary::Periodic`] uses no padding: the image is taken to be one period
 //! of a periodic signal (exact for circularly blurred test images).
 
+use ipsf_core::Plane;
 use ipsf_core::fft::{Real, fast_size, mirror_index};
+use ndarray::Array2;
+use rayon::prelude::*;
 
 /// What the solve assumes beyond the frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -255,6 +258,89 @@ impl Geometry {
             };
             row[q] = T::of32(t.w) * v + T::of32(1.0 - t.w) * cy;
         }
+    }
+}
+
+impl Geometry {
+    /// Padded grid shape `(height, width)`.
+    pub fn padded_shape(&self) -> (usize, usize) {
+        (self.y.padded, self.x.padded)
+    }
+
+    /// Frame shape `(height, width)`.
+    pub fn frame_shape(&self) -> (usize, usize) {
+        (self.y.n, self.x.n)
+    }
+
+    /// Offset `(row, col)` of the frame's first pixel in the padded grid.
+    pub fn frame_offset(&self) -> (usize, usize) {
+        (self.y.off, self.x.off)
+    }
+
+    /// The frame `plane` extended to the padded grid (row-major, working
+    /// precision) by this geometry's padding, with far constant `fill`.
+    pub fn pad<T: Real>(&self, plane: &Plane, fill: f32) -> Vec<T> {
+        self.pad_with(plane, fill, false)
+    }
+
+    /// [`Geometry::pad`] with the point reflection across each edge
+    /// ([`Geometry::fill_row_odd`]) instead of the mirror.
+    pub fn pad_odd<T: Real>(&self, plane: &Plane, fill: f32) -> Vec<T> {
+        self.pad_with(plane, fill, true)
+    }
+
+    fn pad_with<T: Real>(&self, plane: &Plane, fill: f32, odd: bool) -> Vec<T> {
+        let data = plane.as_standard_layout();
+        let data = data.as_slice().expect("standard layout");
+        let (ph, pw) = self.padded_shape();
+        let mut out = vec![T::zero(); ph * pw];
+        out.par_chunks_mut(pw).enumerate().for_each(|(q, row)| {
+            if odd {
+                self.fill_row_odd(data, fill, q, row)
+            } else {
+                self.fill_row(data, fill, q, row)
+            }
+        });
+        out
+    }
+
+    /// The frame crop of a padded array.
+    pub fn crop<T: Real>(&self, padded: &[T]) -> Plane {
+        let (h, w) = self.frame_shape();
+        let (oy, ox) = self.frame_offset();
+        let pw = self.x.padded;
+        Array2::from_shape_fn((h, w), |(i, j)| padded[(i + oy) * pw + j + ox].to_f32())
+    }
+
+    /// Weights on the padded grid: `weights` (clamped to `[0, 1]`, 1 without)
+    /// on the frame, `outside` beyond it.
+    pub fn frame_weights<T: Real>(&self, weights: Option<&Plane>, outside: T) -> Vec<T> {
+        let (ph, pw) = self.padded_shape();
+        let (oy, ox) = self.frame_offset();
+        let (h, w) = self.frame_shape();
+        let mut m = vec![outside; ph * pw];
+        m.par_chunks_mut(pw).enumerate().for_each(|(i, row)| {
+            if i < oy || i >= oy + h {
+                return;
+            }
+            for j in 0..w {
+                row[ox + j] = match weights {
+                    Some(wt) => T::of32(wt[[i - oy, j]].clamp(0.0, 1.0)),
+                    None => T::one(),
+                };
+            }
+        });
+        m
+    }
+
+    /// The padded-grid indices (row-major) of the frame pixels set in `mask`.
+    pub fn padded_indices(&self, mask: &Array2<bool>) -> Vec<usize> {
+        let pw = self.x.padded;
+        let (oy, ox) = self.frame_offset();
+        mask.indexed_iter()
+            .filter(|(_, v)| **v)
+            .map(|((i, j), _)| (i + oy) * pw + j + ox)
+            .collect()
     }
 }
 

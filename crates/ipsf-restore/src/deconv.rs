@@ -274,13 +274,9 @@ impl<T: Real> Deconvolver<T> {
                     solvers::sparse_prior(&*grid, &mut data, &sp, policy, &mut x, &|_, _| {});
                     let mut hx = vec![T::zero(); x.len()];
                     grid.forward(&x, &mut hx);
-                    if let Some(m) = &data.m {
-                        data.y
-                            .iter_mut()
-                            .zip(m)
-                            .zip(&hx)
-                            .for_each(|((yv, &mv), &h)| *yv = mv * *yv + (T::one() - mv) * h);
-                    }
+                    let mut u = vec![T::zero(); x.len()];
+                    data.repredict(&hx, &mut u);
+                    data.y = u;
                 }
                 grid.bm3d_deblur(&data.y, p, fill, progress)
             }

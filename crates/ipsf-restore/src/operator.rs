@@ -68,11 +68,15 @@ pub trait BlurOperator<T: Real>: Sync {
         let w = self.geometry().padded_shape().1;
         let mut b = vec![T::zero(); u.len()];
         self.adjoint(u, &mut b);
-        b.par_chunks_mut(w).enumerate().for_each(|(i, row)| {
-            let mut g = vec![T::zero(); w];
-            g_row(i, &mut g);
-            row.iter_mut().zip(&g).for_each(|(bv, &gv)| *bv += c * gv);
-        });
+        b.par_chunks_mut(w).enumerate().for_each_init(
+            || vec![T::zero(); w],
+            |g, (i, row)| {
+                g_row(i, g);
+                row.iter_mut()
+                    .zip(g.iter())
+                    .for_each(|(bv, &gv)| *bv += c * gv);
+            },
+        );
         self.fourier().solve(&b, T::one(), reg, out);
     }
 }
@@ -269,6 +273,19 @@ impl<T: Real> DataTerm<T> {
         }
     }
 
+    /// `out = m y + (1 - m) hx`: the observation where it is known, the
+    /// model's prediction `hx = H x` where it is not (`y` itself where
+    /// every pixel is observed).
+    pub(crate) fn repredict(&self, hx: &[T], out: &mut [T]) {
+        match &self.m {
+            None => out.copy_from_slice(&self.y),
+            Some(m) => out
+                .par_iter_mut()
+                .zip(self.y.par_iter().zip(m.par_iter().zip(hx.par_iter())))
+                .for_each(|(o, (&yv, (&mv, &k)))| *o = mv * yv + (T::one() - mv) * k),
+        }
+    }
+
     /// Re-chooses the active saturated pixels for the prediction `hx`: a
     /// saturated pixel's data term is on (its weight) where the prediction
     /// falls below its observation and off where it reaches it (an
@@ -286,89 +303,6 @@ impl<T: Real> DataTerm<T> {
             }
         }
         changed
-    }
-}
-
-impl Geometry {
-    /// Padded grid shape `(height, width)`.
-    pub fn padded_shape(&self) -> (usize, usize) {
-        (self.y.padded, self.x.padded)
-    }
-
-    /// Frame shape `(height, width)`.
-    pub fn frame_shape(&self) -> (usize, usize) {
-        (self.y.n, self.x.n)
-    }
-
-    /// Offset `(row, col)` of the frame's first pixel in the padded grid.
-    pub fn frame_offset(&self) -> (usize, usize) {
-        (self.y.off, self.x.off)
-    }
-
-    /// The frame `plane` extended to the padded grid (row-major, working
-    /// precision) by this geometry's padding, with far constant `fill`.
-    pub fn pad<T: Real>(&self, plane: &Plane, fill: f32) -> Vec<T> {
-        self.pad_with(plane, fill, false)
-    }
-
-    /// [`Geometry::pad`] with the point reflection across each edge
-    /// ([`Geometry::fill_row_odd`]) instead of the mirror.
-    pub fn pad_odd<T: Real>(&self, plane: &Plane, fill: f32) -> Vec<T> {
-        self.pad_with(plane, fill, true)
-    }
-
-    fn pad_with<T: Real>(&self, plane: &Plane, fill: f32, odd: bool) -> Vec<T> {
-        let data = plane.as_standard_layout();
-        let data = data.as_slice().expect("standard layout");
-        let (ph, pw) = self.padded_shape();
-        let mut out = vec![T::zero(); ph * pw];
-        out.par_chunks_mut(pw).enumerate().for_each(|(q, row)| {
-            if odd {
-                self.fill_row_odd(data, fill, q, row)
-            } else {
-                self.fill_row(data, fill, q, row)
-            }
-        });
-        out
-    }
-
-    /// The frame crop of a padded array.
-    pub fn crop<T: Real>(&self, padded: &[T]) -> Plane {
-        let (h, w) = self.frame_shape();
-        let (oy, ox) = self.frame_offset();
-        let pw = self.x.padded;
-        Array2::from_shape_fn((h, w), |(i, j)| padded[(i + oy) * pw + j + ox].to_f32())
-    }
-
-    /// Weights on the padded grid: `weights` (clamped to `[0, 1]`, 1 without)
-    /// on the frame, `outside` beyond it.
-    pub fn frame_weights<T: Real>(&self, weights: Option<&Plane>, outside: T) -> Vec<T> {
-        let (ph, pw) = self.padded_shape();
-        let (oy, ox) = self.frame_offset();
-        let (h, w) = self.frame_shape();
-        let mut m = vec![outside; ph * pw];
-        m.par_chunks_mut(pw).enumerate().for_each(|(i, row)| {
-            if i < oy || i >= oy + h {
-                return;
-            }
-            for j in 0..w {
-                row[ox + j] = match weights {
-                    Some(wt) => T::of32(wt[[i - oy, j]].clamp(0.0, 1.0)),
-                    None => T::one(),
-                };
-            }
-        });
-        m
-    }
-
-    /// The padded-grid indices (row-major) of the frame pixels set in `mask`.
-    pub fn padded_indices(&self, mask: &Array2<bool>) -> Vec<usize> {
-        let pw = self.x.padded;
-        let (oy, ox) = self.frame_offset();
-        mask.indexed_iter()
-            .filter(|(_, v)| **v)
-            .map(|((i, j), _)| (i + oy) * pw + j + ox)
-            .collect()
     }
 }
 

@@ -36,11 +36,10 @@ pub struct CgPolicy {
 
 impl CgPolicy {
     /// One kernel, a frame of unknown surroundings: the re-predicting
-    /// Fourier solve alone, no conjugate-gradient steps. (More steps make
-    /// the x-step exact and the frame's edge better, slowly: on 320 x 320
+    /// Fourier solve alone, no conjugate-gradient steps. (On 320 x 320
     /// captures, R 8 to 14, ten steps in the first x-step and three in
-    /// each later one raise the outer ring by 0.3 to 0.8 dB at 6 to 7x the
-    /// time.)
+    /// each later one change the outer ring by -0.35 to +0.27 dB at about
+    /// 5x the time.)
     pub const REPREDICT: CgPolicy = CgPolicy {
         first_steps: 0,
         steps: 0,
@@ -240,25 +239,33 @@ pub fn sparse_prior<T: Real>(
     let (ph, pw) = op.geometry().padded_shape();
     let n = ph * pw;
     let invariant = op.is_shift_invariant();
+    // Every pixel observed and one kernel: the Fourier solve is the exact
+    // x-step; conjugate gradients wherever it is not.
+    let exact = invariant && data.is_full();
+    let mut cg = (!exact).then(|| Cg::new(n));
+    let zeros = || vec![T::zero(); n];
     // H^T M y: the exact x-step's and the conjugate-gradient steps' data
     // (not needed by the re-predicting solve alone).
     let cg_steps = !invariant || policy.first_steps > 0 || policy.steps > 0;
     let mut hty = Vec::new();
-    if data.is_full() || cg_steps {
-        hty = vec![T::zero(); n];
+    if exact || cg_steps {
+        hty = zeros();
         data_rhs(op, data, &mut hty);
     }
     let s = data_scale(data, op);
-    let zeros = || vec![T::zero(); n];
     let (mut wx, mut wy, mut dtw, mut b) = (zeros(), zeros(), zeros(), zeros());
-    // Conjugate gradients wherever the Fourier solve is not exact.
-    let mut cg = (!data.is_full() || !invariant).then(|| Cg::new(n));
-    // One kernel, masked data: the re-predicted observation and H^T of it.
+    // One kernel, masked data: the re-predicted observation.
     let repredict = invariant && !data.is_full();
-    let (mut u, mut hx) = if repredict {
-        (data.y.clone(), zeros())
+    let mut u = if repredict {
+        data.y.clone()
     } else {
-        (Vec::new(), Vec::new())
+        Vec::new()
+    };
+    // H x, for the re-prediction and the saturated pixels' active set.
+    let mut hx = if repredict || !data.saturated.is_empty() {
+        zeros()
+    } else {
+        Vec::new()
     };
     let betas = p.betas();
     let total = betas.len() * p.inner_iterations;
@@ -282,44 +289,28 @@ pub fn sparse_prior<T: Real>(
                 // row by row inside the transform.
                 let g_row = |i: usize, row: &mut [T]| divergence_row(&wx, &wy, ph, pw, i, row);
                 op.solve_data(&u, &g_row, kappa, reg, x);
-                if cg_steps {
-                    divergence_t(&wx, &wy, ph, pw, &mut dtw);
+            }
+            // (H^T M H + kappa D^T D) x = H^T M y + kappa D^T w: exactly,
+            // or by conjugate-gradient steps from the x above.
+            let cg_now = cg.as_mut().filter(|_| !invariant || steps > 0);
+            if exact || cg_now.is_some() {
+                divergence_t(&wx, &wy, ph, pw, &mut dtw);
+                b.par_iter_mut()
+                    .zip(hty.par_iter().zip(dtw.par_iter()))
+                    .for_each(|(bv, (&a, &d))| *bv = a + kappa * d);
+                match cg_now {
+                    None => op.fourier().solve(&b, T::one(), reg, x),
+                    Some(cg) => pcg(op, data, reg, s, &b, x, steps, policy.tolerance, cg),
                 }
-            } else if invariant {
-                divergence_t(&wx, &wy, ph, pw, &mut dtw);
-                // Every pixel observed: the exact x-step.
-                b.par_iter_mut()
-                    .zip(hty.par_iter().zip(dtw.par_iter()))
-                    .for_each(|(bv, (&a, &d))| *bv = a + kappa * d);
-                op.fourier().solve(&b, T::one(), reg, x);
-            }
-            if !invariant {
-                divergence_t(&wx, &wy, ph, pw, &mut dtw);
-            }
-            if let Some(cg) = cg.as_mut().filter(|_| !invariant || steps > 0) {
-                // (H^T M H + kappa D^T D) x = H^T M y + kappa D^T w.
-                b.par_iter_mut()
-                    .zip(hty.par_iter().zip(dtw.par_iter()))
-                    .for_each(|(bv, (&a, &d))| *bv = a + kappa * d);
-                pcg(op, data, reg, s, &b, x, steps, policy.tolerance, cg);
             }
             done += 1;
-            let last = done == total;
-            if !last && (repredict || !data.saturated.is_empty()) {
-                if hx.is_empty() {
-                    hx = zeros();
-                }
+            if done < total && !hx.is_empty() {
                 op.forward(x, &mut hx);
                 if data.update_active_set(&hx) && !hty.is_empty() {
                     data_rhs(op, data, &mut hty);
                 }
                 if repredict {
-                    // u = m y + (1 - m) H x: the observation where it is
-                    // known, the model's prediction where it is not.
-                    let m = data.m.as_ref().expect("masked data");
-                    u.par_iter_mut()
-                        .zip(data.y.par_iter().zip(m.par_iter().zip(hx.par_iter())))
-                        .for_each(|(uv, (&yv, (&mv, &k)))| *uv = mv * yv + (T::one() - mv) * k);
+                    data.repredict(&hx, &mut u);
                 }
             }
             progress(done, total);

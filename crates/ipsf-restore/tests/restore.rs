@@ -702,7 +702,7 @@ fn ring_psnr(x: &Plane, truth: &Plane, b: usize) -> (f64, f64) {
 /// 28.63. The ring is 0.75 to 3.94 dB below the interior: the 1 dB goal is
 /// met in the first case only (the bound below is what is achieved).
 /// Ten conjugate-gradient steps in the first x-step and three in each later
-/// one change the rings by -0.35 to +0.27 dB at 5 to 7x the time. BM3D
+/// one change the rings by -0.35 to +0.27 dB at about 5x the time. BM3D
 /// (its extension the blur of the sparse prior's unknown-boundary estimate)
 /// rings 47.97 / 50.96, 26.47 / 27.77, 39.19 / 41.11, 29.85 / 32.17 (1.3 to
 /// 3.0 dB below its interior; with `reflect` 2.2 to 13.4 dB): asserted
