@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes the fixtures of crates/ipsf-restore/tests/bm3d.rs and the PSNR the
+"""Writes the fixtures of crates/ipsf-restore/tests/all/restore.rs and the PSNR the
 reference BM3D implementation reaches on them.
 
 Run from the repository root, in a virtual environment with numpy, scipy,

@@ -6,7 +6,7 @@
 //! prints PSNR (dB) per method, image, sigma and `c` (for each `alpha`,
 //! default 2/3; `lambda = c sigma^-1.25`).
 
-#[path = "../tests/common/mod.rs"]
+#[path = "../tests/all/common/mod.rs"]
 mod common;
 
 use common::*;

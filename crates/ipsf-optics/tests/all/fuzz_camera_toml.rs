@@ -9,7 +9,7 @@
 //!
 //! CI runs [`CI_CASES`] mutants. The `#[ignore]`d test runs
 //! `IPSF_FUZZ_CASES` (default 1,000,000):
-//! `cargo test --release -p ipsf-optics --test fuzz_camera_toml -- --ignored --nocapture`.
+//! `cargo test --release -p ipsf-optics --test all fuzz_camera_toml -- --ignored --nocapture`.
 //! The coverage-guided target is `fuzz/fuzz_targets/camera_toml.rs`.
 
 use std::path::Path;

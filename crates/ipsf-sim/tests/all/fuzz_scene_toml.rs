@@ -9,7 +9,7 @@
 //!
 //! CI runs [`CI_CASES`] mutants. The `#[ignore]`d test runs
 //! `IPSF_FUZZ_CASES` (default 1,000,000):
-//! `cargo test --release -p ipsf-sim --test fuzz_scene_toml -- --ignored --nocapture`.
+//! `cargo test --release -p ipsf-sim --test all fuzz_scene_toml -- --ignored --nocapture`.
 //! The coverage-guided target is `fuzz/fuzz_targets/scene_toml.rs`.
 
 use std::path::{Path, PathBuf};
@@ -37,7 +37,7 @@ fn seeds() -> Vec<String> {
     v
 }
 
-#[path = "../../ipsf-optics/tests/support/mutate_toml.rs"]
+#[path = "../../../ipsf-optics/tests/support/mutate_toml.rs"]
 mod mutate;
 use mutate::mutate_toml;
 

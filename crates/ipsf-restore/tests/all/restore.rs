@@ -1,8 +1,6 @@
 //! Accuracy, boundary, noise, tiling and determinism tests of ipsf-restore.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use ipsf_core::{Image, Plane};
 use ipsf_restore::{
     Boundary, DeblurOptions, Deconvolver, Kernel, Method, Noise, Nsr, RunOptions, Solver,
@@ -702,7 +700,10 @@ fn ring_psnr(x: &Plane, truth: &Plane, b: usize) -> (f64, f64) {
 /// 28.63. The ring is 0.75 to 3.94 dB below the interior: the 1 dB goal is
 /// met in the first case only (the bound below is what is achieved).
 /// Ten conjugate-gradient steps in the first x-step and three in each later
-/// one change the rings by -0.35 to +0.27 dB at about 5x the time. BM3D
+/// one change the rings by -0.35 to +0.27 dB at about 5x the time; solved
+/// to convergence (`examples/edge_ring`: 300 and 100 steps, residual 1e-7)
+/// the rings are 41.31, 29.75, 36.61, 33.08 (0.82 to 2.77 dB below the
+/// interior): the gap is the model's optimum, not the solver's. BM3D
 /// (its extension the blur of the sparse prior's unknown-boundary estimate)
 /// rings 47.97 / 50.96, 26.47 / 27.77, 39.19 / 41.11, 29.85 / 32.17 (1.3 to
 /// 3.0 dB below its interior; with `reflect` 2.2 to 13.4 dB): asserted

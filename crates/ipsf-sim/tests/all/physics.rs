@@ -2,9 +2,7 @@
 //! for static scenes, the closed-form IPSF for a moving point, Levin's
 //! kernel, the brute-force reference renderer, conservation of light.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use ipsf_psf::{Levin, LinearMotion, Sizing, ipsf_analytic, levin};
 use ipsf_sim::*;
 use ndarray::Array2;

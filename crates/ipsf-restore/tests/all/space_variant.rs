@@ -1,9 +1,7 @@
 //! Space-variant model and deconvolution: adjoint, slow direct reference,
 //! constant field against the shift-invariant path, seams, bad fields.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use ipsf_core::Plane;
 use ipsf_core::fft::convolve_circular_direct;
 use ipsf_restore::{
