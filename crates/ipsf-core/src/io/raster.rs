@@ -136,6 +136,10 @@ pub(crate) fn decode_tiff(r: impl Read + Seek, path: &Path, limits: &Limits) -> 
     // 8 bytes (f64 RGBA).
     tl.decoding_buffer_size =
         usize::try_from(limits.max_pixels.saturating_mul(32)).unwrap_or(usize::MAX);
+    // A strip or tile is read whole before it is decoded: one strip may be
+    // the whole image (writers such as tifffile store it so), beyond the
+    // tiff crate's default of 128 MiB at 24 MP in 16-bit RGB.
+    tl.intermediate_buffer_size = tl.decoding_buffer_size;
     let mut dec = tiff::decoder::Decoder::new(r)
         .map_err(|e| terr("not a readable TIFF file", e))?
         .with_limits(tl);

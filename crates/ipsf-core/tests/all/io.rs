@@ -551,3 +551,66 @@ fn reads_16_bit_png_palette_png_compressed_and_multipage_tiff() {
     let want = read_image(data("palette_2x3_rgb.npy"), &lim()).unwrap();
     assert_eq!(img, want);
 }
+
+/// A TIFF whose one strip is the whole image (as tifffile writes it) reads
+/// when that strip is larger than the tiff crate's default buffer of
+/// 128 MiB: 4736 x 4736 16-bit RGB (22 MP, a 134.6 MB strip).
+#[test]
+fn tiff_with_one_strip_larger_than_128_mib_reads() {
+    let (w, h) = (4736u32, 4736u32);
+    let n = (w * h * 3) as usize;
+    let bytes = n * 2;
+    assert!(bytes > 128 << 20);
+    // Header, then the IFD at 8 (10 entries), BitsPerSample's three values,
+    // then the strip.
+    let entries: u16 = 10;
+    let ifd_len = 2 + 12 * entries as usize + 4;
+    let bps_at = 8 + ifd_len;
+    let data_at = bps_at + 6;
+    let mut f = Vec::with_capacity(data_at + bytes);
+    f.extend_from_slice(b"II*\0");
+    f.extend_from_slice(&8u32.to_le_bytes());
+    f.extend_from_slice(&entries.to_le_bytes());
+    let mut entry = |tag: u16, typ: u16, count: u32, value: u32| {
+        f.extend_from_slice(&tag.to_le_bytes());
+        f.extend_from_slice(&typ.to_le_bytes());
+        f.extend_from_slice(&count.to_le_bytes());
+        f.extend_from_slice(&value.to_le_bytes());
+    };
+    let (short, long) = (3u16, 4u16);
+    entry(256, long, 1, w);
+    entry(257, long, 1, h);
+    entry(258, short, 3, bps_at as u32);
+    entry(259, short, 1, 1); // no compression
+    entry(262, short, 1, 2); // RGB
+    entry(273, long, 1, data_at as u32);
+    entry(277, short, 1, 3);
+    entry(278, long, 1, h); // one strip
+    entry(279, long, 1, bytes as u32);
+    entry(284, short, 1, 1); // interleaved
+    f.extend_from_slice(&0u32.to_le_bytes());
+    for _ in 0..3 {
+        f.extend_from_slice(&16u16.to_le_bytes());
+    }
+    // Sample s holds s mod 65521 (a prime: the pattern does not repeat
+    // with the row length).
+    for s in 0..n {
+        f.extend_from_slice(&((s % 65521) as u16).to_le_bytes());
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("one_strip.tif");
+    std::fs::write(&p, &f).unwrap();
+    drop(f);
+    let img = read_image(&p, &lim()).unwrap();
+    assert_eq!(img.dim(), (h as usize, w as usize));
+    for &(i, j, c) in &[
+        (0usize, 0usize, 0usize),
+        (1, 2, 1),
+        (4735, 4735, 2),
+        (2000, 3001, 1),
+    ] {
+        let s = (i * w as usize + j) * 3 + c;
+        let want = (s % 65521) as f32 / 65535.0;
+        assert_eq!(img.planes()[c][[i, j]], want, "({i}, {j}, {c})");
+    }
+}
