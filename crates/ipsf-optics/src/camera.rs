@@ -118,7 +118,7 @@ impl Camera {
     pub fn from_toml_str(s: &str, origin: &str) -> Result<Camera> {
         let (config, conversions) = CameraFile::from_toml_str(s, origin)?
             .resolve()
-            .map_err(|e| crate::config::at_origin(e, origin))?;
+            .map_err(|e| crate::datasheet::at_origin(e, origin))?;
         let mut camera = Camera::from_config(config).map_err(|e| match e {
             Error::Invalid { what, message } => Error::format(origin, format!("{what}: {message}")),
             Error::TooLarge { what, message } => {

@@ -37,8 +37,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::datasheet::CameraFile;
-
 /// A whole camera file: `[lens]`, `[sensor]`, `[capture]`.
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -170,82 +168,4 @@ impl Default for CaptureConfig {
             levin_max_speed_px_per_s: None,
         }
     }
-}
-
-impl CameraConfig {
-    /// Parses TOML text, converting datasheet fields ([`crate::datasheet`])
-    /// to the model's. `origin` (usually the file name) starts every error
-    /// message. The syntax, the field names and the datasheet conversions
-    /// are checked here; the values by [`crate::Camera::from_config`].
-    pub fn from_toml_str(s: &str, origin: &str) -> ipsf_core::Result<CameraConfig> {
-        Ok(CameraFile::from_toml_str(s, origin)?
-            .resolve()
-            .map_err(|e| at_origin(e, origin))?
-            .0)
-    }
-}
-
-/// An [`ipsf_core::Error::Invalid`] about a field, as a format error of the
-/// file `origin`: `origin: field: message`.
-pub(crate) fn at_origin(e: ipsf_core::Error, origin: &str) -> ipsf_core::Error {
-    match e {
-        ipsf_core::Error::Invalid { what, message } => {
-            ipsf_core::Error::format(origin, format!("{what}: {message}"))
-        }
-        other => other,
-    }
-}
-
-impl CameraFile {
-    /// Parses TOML text as written (model and datasheet fields). `origin`
-    /// starts every error message; only the syntax and the field names are
-    /// checked here.
-    pub fn from_toml_str(s: &str, origin: &str) -> ipsf_core::Result<CameraFile> {
-        toml::from_str(s).map_err(|e| ipsf_core::Error::format(origin, describe(s, &e)))
-    }
-}
-
-/// A one-line TOML error: `table.key: message (line L, column C)`, with the
-/// key found from the error's position in the text.
-fn describe(s: &str, e: &toml::de::Error) -> String {
-    let message = e.message().trim().replace('\n', " ");
-    // An empty span at the start (or one over the whole text) is about the
-    // top level, such as a missing table: no position to report.
-    let Some(span) = e
-        .span()
-        .filter(|sp| sp.start != 0 || (sp.end != 0 && sp.end < s.trim_end().len()))
-    else {
-        return message;
-    };
-    let mut start = span.start.min(s.len());
-    while !s.is_char_boundary(start) {
-        start -= 1;
-    }
-    let before = &s[..start];
-    let line_no = before.matches('\n').count() + 1;
-    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-    let col = before[line_start..].chars().count() + 1;
-    let raw_line = s[line_start..].lines().next().unwrap_or("");
-    let line = raw_line.trim();
-    // The table the position is in: the last `[header]` at or before it
-    // (`[name]`, possibly followed by a comment).
-    let table = s[..line_start + raw_line.len()]
-        .lines()
-        .rev()
-        .map(str::trim)
-        .find(|l| l.starts_with('[') && !l.starts_with("[["))
-        .and_then(|l| l[1..].split(']').next())
-        .map(|t| t.trim().to_string());
-    let key = if line.starts_with('[') {
-        None
-    } else {
-        line.split_once('=').map(|(k, _)| k.trim().to_string())
-    };
-    let path = match (table, key) {
-        (Some(t), Some(k)) => format!("{t}.{k}: "),
-        (None, Some(k)) => format!("{k}: "),
-        (Some(t), None) => format!("{t}: "),
-        (None, None) => String::new(),
-    };
-    format!("{path}{message} (line {line_no}, column {col})")
 }

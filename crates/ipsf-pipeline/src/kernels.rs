@@ -9,6 +9,7 @@ use ipsf_optics::Camera;
 use ipsf_psf::{LinearMotion, Sizing, ipsf_analytic};
 use ipsf_restore::{Kernel, KernelField};
 use ndarray::Array2;
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// A region of the sensor, `X,Y,W,H` in sensor pixels (top-left corner and
@@ -373,8 +374,60 @@ pub fn camera_kernel_field(
             motion_at(y, x)
         })
         .collect();
-    let field = crate::motion::motion_kernel_field(frame, grid, &motions, "camera")?;
+    let field = motion_kernel_field(frame, grid, &motions, "camera")?;
     Ok((field, motions))
+}
+
+/// The kernel field of per-cell `motions` over `frame` (row-major on
+/// `grid`), every kernel the closed-form IPSF at the size of the largest.
+/// `what` names the source in errors, which also name the cell and its mu.
+///
+/// # Errors
+/// [`Error::Invalid`] naming `what` when a cell's motion is invalid, its
+/// kernel exceeds the size limit ([`ipsf_core::Limits::max_kernel_side`])
+/// or the kernels are larger than the frame.
+pub fn motion_kernel_field(
+    frame: (usize, usize),
+    grid: (usize, usize),
+    motions: &[LinearMotion],
+    what: &str,
+) -> Result<KernelField> {
+    let in_cell = |n: usize, e: Error| {
+        Error::invalid(
+            what,
+            format!(
+                "kernel of cell (row {}, column {}) at mu = {:.2}: {e}",
+                n / grid.1,
+                n % grid.1,
+                motions[n].mu
+            ),
+        )
+    };
+    let mut side = 1;
+    for (n, m) in motions.iter().enumerate() {
+        m.validate().map_err(|e| in_cell(n, e))?;
+        let s = Sizing::auto()
+            .resolve(m.support_half_extent_px())
+            .map_err(|e| in_cell(n, e))?;
+        side = side.max(s);
+    }
+    let (h, w) = frame;
+    if side > h.min(w) {
+        return Err(Error::invalid(
+            what,
+            format!("its kernels need {side} x {side} px, more than the {h} x {w} frame"),
+        ));
+    }
+    let kernels = motions
+        .par_iter()
+        .enumerate()
+        .map(|(n, m)| {
+            ipsf_analytic(m, &Sizing::fixed(side))
+                .map(|k| k.kernel)
+                .map_err(|e| in_cell(n, e))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    KernelField::new(frame, grid, kernels)
 }
 
 /// The kernel-source parameters as a front end receives them (the command

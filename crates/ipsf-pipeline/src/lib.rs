@@ -43,6 +43,7 @@ pub use deblur::{DeblurReport, DeblurRequest, deblur_photo};
 pub use input::{Photo, Saturation};
 pub use kernels::{
     Crop, KernelParams, KernelSource, KernelSpec, KernelSummary, Kernels, camera_kernel_field,
+    motion_kernel_field,
 };
-pub use motion::{MotionParams, MotionSource, motion_kernel_field, motion_kernels, sample_motion};
+pub use motion::{MotionParams, MotionSource, motion_kernels, sample_motion};
 pub use noise::ChannelNoise;

@@ -1,5 +1,5 @@
 //! Known motion: the kernel at each cell of the frame is the moving-point
-//! IPSF ([`ipsf_analytic`], the paper's Eq. 12-15) of that cell's speed
+//! IPSF ([`ipsf_analytic`](ipsf_psf::ipsf_analytic), the paper's Eq. 12-15) of that cell's speed
 //! ratio and direction, instead of the static kernel.
 //!
 //! A motion source gives, at each pixel, the image motion as a speed ratio
@@ -14,12 +14,14 @@
 
 use ipsf_core::{Error, Result};
 use ipsf_optics::Camera;
-use ipsf_psf::{LinearMotion, Sizing, ipsf_analytic};
-use ipsf_restore::KernelField;
+use ipsf_psf::LinearMotion;
 use ndarray::Array2;
 use rayon::prelude::*;
 
-use crate::kernels::{KernelSource, KernelSummary, Kernels};
+use crate::kernels::{
+    KernelSource, KernelSummary, Kernels, check_crop, field_or_single, motion_kernel_field,
+    sweep_blur_speed,
+};
 
 /// Where the motion comes from.
 #[derive(Clone, Debug)]
@@ -322,58 +324,6 @@ fn cell_motions(
         .collect()
 }
 
-/// The kernel field of per-cell `motions` over `frame` (row-major on
-/// `grid`), every kernel the closed-form IPSF at the size of the largest.
-/// `what` names the source in errors, which also name the cell and its mu.
-///
-/// # Errors
-/// [`Error::Invalid`] naming `what` when a cell's motion is invalid, its
-/// kernel exceeds the size limit ([`ipsf_core::Limits::max_kernel_side`])
-/// or the kernels are larger than the frame.
-pub fn motion_kernel_field(
-    frame: (usize, usize),
-    grid: (usize, usize),
-    motions: &[LinearMotion],
-    what: &str,
-) -> Result<KernelField> {
-    let in_cell = |n: usize, e: Error| {
-        Error::invalid(
-            what,
-            format!(
-                "kernel of cell (row {}, column {}) at mu = {:.2}: {e}",
-                n / grid.1,
-                n % grid.1,
-                motions[n].mu
-            ),
-        )
-    };
-    let mut side = 1;
-    for (n, m) in motions.iter().enumerate() {
-        m.validate().map_err(|e| in_cell(n, e))?;
-        let s = Sizing::auto()
-            .resolve(m.support_half_extent_px())
-            .map_err(|e| in_cell(n, e))?;
-        side = side.max(s);
-    }
-    let (h, w) = frame;
-    if side > h.min(w) {
-        return Err(Error::invalid(
-            what,
-            format!("its kernels need {side} x {side} px, more than the {h} x {w} frame"),
-        ));
-    }
-    let kernels = motions
-        .par_iter()
-        .enumerate()
-        .map(|(n, m)| {
-            ipsf_analytic(m, &Sizing::fixed(side))
-                .map(|k| k.kernel)
-                .map_err(|e| in_cell(n, e))
-        })
-        .collect::<Result<Vec<_>>>()?;
-    KernelField::new(frame, grid, kernels)
-}
-
 /// The values of a velocity source: finite velocities, a positive exposure
 /// (closed-form sources only).
 fn check_values(motion: &MotionSource, source: &KernelSource) -> Result<()> {
@@ -451,9 +401,9 @@ fn base_of<'a>(
             depth_mm,
             crop,
         } => {
-            let region = crate::kernels::check_crop(camera, frame, *crop)?;
+            let region = check_crop(camera, frame, *crop)?;
             let depth = depth_mm.unwrap_or_else(|| camera.focus_mm());
-            let sb = crate::kernels::sweep_blur_speed(camera, depth)?;
+            let sb = sweep_blur_speed(camera, depth)?;
             let (cx, cy) = camera.centre_px();
             let axis = (cy - region.y_px as f64, cx - region.x_px as f64);
             (
@@ -526,7 +476,7 @@ pub fn motion_kernels(
         mu_range: Some((mu_lo, mu_hi)),
         normalised_from: None,
     };
-    Ok(crate::kernels::field_or_single(field, summary))
+    Ok(field_or_single(field, summary))
 }
 
 /// The motion parameters as a front end receives them (the command line's

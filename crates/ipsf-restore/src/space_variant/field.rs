@@ -3,7 +3,6 @@
 use ipsf_core::{Error, Result};
 use ndarray::Array2;
 
-use super::model::AxisWindows;
 use crate::kernel::Kernel;
 
 /// Kernels on a regular `rows x cols` grid of cells over a frame: cell
@@ -151,14 +150,6 @@ impl KernelField {
         col: usize,
     ) -> (f64, f64) {
         centre(frame, grid, row, col)
-    }
-
-    /// The window weight `w_k` of cell `(row, col)` at pixel `(y, x)` (see
-    /// the module docs); the weights of all cells sum to 1 at every pixel.
-    pub fn window(&self, row: usize, col: usize, y_px: f64, x_px: f64) -> f64 {
-        let ay = AxisWindows::new(self.frame.0, self.grid.0);
-        let ax = AxisWindows::new(self.frame.1, self.grid.1);
-        ay.weight(row, y_px) * ax.weight(col, x_px)
     }
 
     /// Whether every cell has the same kernel.

@@ -59,6 +59,16 @@ impl AxisWindows {
     }
 }
 
+impl KernelField {
+    /// The window weight `w_k` of cell `(row, col)` at pixel `(y, x)` (see
+    /// the module docs of [`super`]); the weights of all cells sum to 1 at every pixel.
+    pub fn window(&self, row: usize, col: usize, y_px: f64, x_px: f64) -> f64 {
+        let ay = AxisWindows::new(self.frame.0, self.grid.0);
+        let ax = AxisWindows::new(self.frame.1, self.grid.1);
+        ay.weight(row, y_px) * ax.weight(col, x_px)
+    }
+}
+
 /// One window's FFT patch: its support on the padded grid, its weights, and
 /// its kernel's transfer function on the patch.
 struct Patch<T: Real> {
