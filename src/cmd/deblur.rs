@@ -19,15 +19,14 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use ipsf::core::io::{
-    ImageFormat, WriteOptions, ensure_distinct, read_kernel, read_npy_f64, write_image,
-};
+use ipsf::core::io::{ImageFormat, WriteOptions, ensure_distinct, write_image};
 use ipsf::core::{Limits, Transfer};
+use ipsf::pipeline::params::{DEBLUR_PARAMETERS, deblur_method, flag_message};
 use ipsf::pipeline::{
-    DeblurRequest, KernelParams, KernelSource, KernelSpec, MotionParams, MotionSource, Photo,
-    Saturation, deblur_photo,
+    DeblurRequest, KernelParams, KernelSource, MotionParams, MotionSource, Photo, Saturation,
+    deblur_photo, read_motion_map,
 };
-use ipsf::restore::{Boundary, Method, MethodKind};
+use ipsf::restore::{Boundary, MethodKind};
 
 /// Arguments of `ipsf deblur`.
 #[derive(clap::Args, Debug)]
@@ -152,7 +151,8 @@ pub struct Args {
 }
 
 /// The one kernel source the flags name ([`KernelParams::check`]), with
-/// its file read.
+/// its file read ([`ipsf::pipeline::KernelSpec::load`]; neither file may
+/// be the output).
 fn kernel_source(a: &Args, limits: &Limits) -> anyhow::Result<KernelSource> {
     let params = KernelParams {
         kernel_file: a.kernel.clone(),
@@ -165,36 +165,8 @@ fn kernel_source(a: &Args, limits: &Limits) -> anyhow::Result<KernelSource> {
         camera_crop: a.camera_crop.clone(),
         ..KernelParams::default()
     };
-    let spec = match params.check() {
-        Ok(s) => s,
-        Err(e) => return Err(flag_names(e)),
-    };
-    Ok(match spec {
-        KernelSpec::File(path) => {
-            ensure_distinct(&path, &a.out)?;
-            KernelSource::Array {
-                kernel: read_kernel(&path, limits)?,
-                name: path.display().to_string(),
-            }
-        }
-        KernelSpec::Array(kernel) => KernelSource::Array {
-            kernel,
-            name: "kernel".into(),
-        },
-        KernelSpec::Ipsf(m) => KernelSource::Ipsf(m),
-        KernelSpec::Camera {
-            path,
-            depth_mm,
-            crop,
-        } => {
-            ensure_distinct(&path, &a.out)?;
-            KernelSource::Camera {
-                camera: Box::new(ipsf::optics::Camera::from_file(&path)?),
-                depth_mm,
-                crop,
-            }
-        }
-    })
+    let spec = params.check().map_err(flag_names)?;
+    Ok(spec.load(limits, |path| ensure_distinct(path, &a.out))?)
 }
 
 /// `VX,VY[,VZ]`: `N` finite numbers separated by commas.
@@ -211,21 +183,14 @@ fn parse_numbers<const N: usize>(flag: &str, s: &str) -> anyhow::Result<[f64; N]
 }
 
 /// The one motion source the flags name ([`MotionParams::check`]), with
-/// its maps read.
+/// its maps read ([`read_motion_map`]; neither may be the output).
 fn motion_source(a: &Args, limits: &Limits) -> anyhow::Result<Option<MotionSource>> {
     let read_map = |p: &Option<PathBuf>| -> anyhow::Result<Option<ndarray::Array2<f64>>> {
         match p {
             None => Ok(None),
             Some(path) => {
                 ensure_distinct(path, &a.out)?;
-                let m = read_npy_f64(path, limits)?;
-                let m = m.into_dimensionality::<ndarray::Ix2>().map_err(|_| {
-                    crate::cmd::UsageError(format!(
-                        "{}: a motion map must be a 2-D (height x width) array",
-                        path.display()
-                    ))
-                })?;
-                Ok(Some(m))
+                Ok(Some(read_motion_map(path, limits)?))
             }
         }
     };
@@ -245,60 +210,13 @@ fn motion_source(a: &Args, limits: &Limits) -> anyhow::Result<Option<MotionSourc
     params.check().map_err(flag_names)
 }
 
-/// Parameter names of the library's messages that are flags here.
-const PARAMETERS: [&str; 15] = [
-    "velocity_px_per_s",
-    "velocity_mm_per_s",
-    "exposure_s",
-    "mu_map",
-    "angle_map",
-    "focus_offset",
-    "camera_crop",
-    "depth_mm",
-    "noise_sigma",
-    "kernel",
-    "radius",
-    "camera",
-    "angle",
-    "mu",
-    "nsr",
-];
-
 /// A parameter error of the library as a usage error naming the flag
-/// (`focus_offset` -> `--focus-offset`; whole words of the message that
-/// name other parameters are spelled as flags too). Errors that name no
-/// parameter (a file, the kernel field) are left as they are.
+/// ([`flag_message`]); errors that name no parameter (a file, the kernel
+/// field) are left as they are.
 fn flag_names(e: ipsf::core::Error) -> anyhow::Error {
-    match e {
-        ipsf::core::Error::Invalid { what, message } if PARAMETERS.contains(&what.as_str()) => {
-            let flag = |w: &str| format!("--{}", w.replace('_', "-"));
-            // Whole words only: `mu` in "must" or `kernel` in "kernels"
-            // stay as they are.
-            let mut text = String::with_capacity(message.len() + 16);
-            let mut word = String::new();
-            let flush = |word: &mut String, text: &mut String| {
-                if PARAMETERS.contains(&word.as_str()) {
-                    text.push_str(&flag(word));
-                } else {
-                    text.push_str(word);
-                }
-                word.clear();
-            };
-            for c in message.chars() {
-                if c.is_ascii_alphanumeric() || c == '_' {
-                    word.push(c);
-                } else {
-                    flush(&mut word, &mut text);
-                    text.push(c);
-                }
-            }
-            flush(&mut word, &mut text);
-            if !message.starts_with("give ") {
-                text = format!("{} {text}", flag(&what));
-            }
-            anyhow::Error::new(crate::cmd::UsageError(text))
-        }
-        other => other.into(),
+    match flag_message(&e, &DEBLUR_PARAMETERS) {
+        Some(text) => anyhow::Error::new(crate::cmd::UsageError(text)),
+        None => e.into(),
     }
 }
 
@@ -318,13 +236,14 @@ fn transfer_flag(name: &str, v: &Option<String>) -> anyhow::Result<Option<Transf
 /// Runs `ipsf deblur`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     // The library names the parameter; the command line names its flag.
-    if args.noise_weights && args.noise_sigma.is_some() {
-        crate::usage!(
-            "--noise-weights weights by the fitted noise; it does not apply with --noise-sigma"
-        );
-    }
-    let method = Method::from_flags(args.method, args.nsr, args.noise_sigma, args.iterations)
-        .map_err(flag_names)?;
+    let method = deblur_method(
+        args.method,
+        args.nsr,
+        args.noise_sigma,
+        args.iterations,
+        args.noise_weights,
+    )
+    .map_err(flag_names)?;
     let transfer = transfer_flag("transfer", &args.transfer)?.unwrap_or_default();
     let out_transfer = transfer_flag("out-transfer", &args.out_transfer)?;
     let saturation = match &args.saturation {

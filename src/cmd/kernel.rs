@@ -15,6 +15,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use ipsf::core::{Error, Image, Kernel, Limits};
+use ipsf::pipeline::params::{flag_message, kernel_sizing};
 use ipsf::psf::{Levin, LinearMotion, NumericOptions, Sizing};
 
 /// How the IPSF of linear motion is computed.
@@ -203,21 +204,31 @@ fn request(a: &Args) -> anyhow::Result<Request> {
     Ok(Request::Ipsf(motion, a.method.unwrap_or(Method::Analytic)))
 }
 
+/// The parameters of `ipsf kernel` that the library's messages name, in
+/// the library's snake case.
+const PARAMETERS: [&str; 8] = [
+    "radius",
+    "mu",
+    "angle",
+    "focus_offset",
+    "size",
+    "max_speed",
+    "object_speed",
+    "radius_static",
+];
+
+/// A parameter error of the library as a usage error naming the flag
+/// ([`flag_message`]); other errors are left as they are.
+fn flag_names(e: Error) -> anyhow::Error {
+    match flag_message(&e, &PARAMETERS) {
+        Some(text) => anyhow::Error::new(crate::cmd::UsageError(text)),
+        None => e.into(),
+    }
+}
+
+/// The sizing of `--size` ([`kernel_sizing`]).
 fn sizing(size: Option<i64>, limits: Limits) -> anyhow::Result<Sizing> {
-    let size = match size {
-        None => None,
-        Some(n) if n <= 0 || n % 2 == 0 => {
-            crate::usage!("--size must be an odd positive number, got {n}")
-        }
-        Some(n) if n as u64 > limits.max_kernel_side as u64 => {
-            crate::usage!(
-                "--size {n} exceeds the kernel side limit {}",
-                limits.max_kernel_side
-            )
-        }
-        Some(n) => Some(n as usize),
-    };
-    Ok(Sizing { size, limits })
+    kernel_sizing(size, limits).map_err(flag_names)
 }
 
 /// Runs `ipsf kernel`.
@@ -239,7 +250,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let k = match k {
         // A support too large for the limits is the parameters' fault.
         Err(Error::TooLarge { message, .. }) => crate::usage!("{message}"),
-        other => other?,
+        other => other.map_err(flag_names)?,
     };
     write_kernel(&args.out, format, &k.kernel)
         .with_context(|| format!("writing {}", args.out.display()))?;

@@ -2,9 +2,11 @@
 //! the kernel(s) a camera file gives (one for a telecentric lens, a field
 //! over the frame for a perspective lens).
 
+use std::path::Path;
 use std::str::FromStr;
 
-use ipsf_core::{Error, Result};
+use ipsf_core::io::read_kernel;
+use ipsf_core::{Error, Limits, Result};
 use ipsf_optics::Camera;
 use ipsf_psf::{LinearMotion, Sizing, ipsf_analytic};
 use ipsf_restore::{Kernel, KernelField};
@@ -248,7 +250,7 @@ pub(crate) fn sweep_blur_speed(camera: &Camera, depth_mm: f64) -> Result<f64> {
 /// or the whole sensor.
 ///
 /// # Errors
-/// [`Error::Invalid`] naming `camera-crop` for a crop outside the sensor,
+/// [`Error::Invalid`] naming `camera_crop` for a crop outside the sensor,
 /// `camera` for a frame whose size is not the region's.
 pub(crate) fn check_crop(
     camera: &Camera,
@@ -265,7 +267,7 @@ pub(crate) fn check_crop(
     });
     if region.x_px + region.width_px > sw || region.y_px + region.height_px > sh {
         return Err(Error::invalid(
-            "camera-crop",
+            "camera_crop",
             format!(
                 "{},{},{},{} reaches outside the camera's {sw} x {sh} px sensor",
                 region.x_px, region.y_px, region.width_px, region.height_px
@@ -274,9 +276,9 @@ pub(crate) fn check_crop(
     }
     if (region.width_px, region.height_px) != (w, h) {
         let what = if crop.is_some() {
-            "the --camera-crop region"
+            "the camera_crop region"
         } else {
-            "the camera's sensor (give --camera-crop X,Y,W,H for a region of it)"
+            "the camera's sensor (give camera_crop X,Y,W,H for a region of it)"
         };
         return Err(Error::invalid(
             "camera",
@@ -475,6 +477,49 @@ pub enum KernelSpec {
         /// Sensor region.
         crop: Option<Crop>,
     },
+}
+
+impl KernelSpec {
+    /// The kernel source, its file read: a kernel file ([`read_kernel`],
+    /// named by its path in messages) or a camera file
+    /// ([`Camera::from_file`]); a kernel array is named `kernel`. Each path
+    /// goes through `check_path` first (the front end's rule for the files
+    /// it is given: not the output, not a folder).
+    ///
+    /// # Errors
+    /// The first error of `check_path`, or of the reader.
+    pub fn load(
+        self,
+        limits: &Limits,
+        check_path: impl Fn(&Path) -> Result<()>,
+    ) -> Result<KernelSource> {
+        Ok(match self {
+            KernelSpec::File(path) => {
+                check_path(&path)?;
+                KernelSource::Array {
+                    kernel: read_kernel(&path, limits)?,
+                    name: path.display().to_string(),
+                }
+            }
+            KernelSpec::Array(kernel) => KernelSource::Array {
+                kernel,
+                name: "kernel".into(),
+            },
+            KernelSpec::Ipsf(m) => KernelSource::Ipsf(m),
+            KernelSpec::Camera {
+                path,
+                depth_mm,
+                crop,
+            } => {
+                check_path(&path)?;
+                KernelSource::Camera {
+                    camera: Box::new(Camera::from_file(&path)?),
+                    depth_mm,
+                    crop,
+                }
+            }
+        })
+    }
 }
 
 impl KernelParams {

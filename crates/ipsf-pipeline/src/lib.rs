@@ -32,12 +32,19 @@
 //!
 //! [`DeblurReport`] says what was done (kernel, noise, saturated pixels,
 //! clipping) for the front ends to print or return.
+//!
+//! The front ends only convert their arguments: the files a kernel source
+//! or a motion names are read here ([`KernelSpec::load`],
+//! [`read_motion_map`]), and [`params`] has the one snake-case naming of
+//! the parameters (which the command line spells as flags), the method
+//! with the noise-weights rule and the kernel side.
 
 pub mod deblur;
 pub mod input;
 pub mod kernels;
 pub mod motion;
 pub mod noise;
+pub mod params;
 
 pub use deblur::{DeblurReport, DeblurRequest, deblur_photo};
 pub use input::{Photo, Saturation};
@@ -45,5 +52,5 @@ pub use kernels::{
     Crop, KernelParams, KernelSource, KernelSpec, KernelSummary, Kernels, camera_kernel_field,
     motion_kernel_field,
 };
-pub use motion::{MotionParams, MotionSource, motion_kernels, sample_motion};
+pub use motion::{MotionParams, MotionSource, motion_kernels, read_motion_map, sample_motion};
 pub use noise::ChannelNoise;

@@ -12,10 +12,13 @@
 //! cell and builds the kernel field (one kernel when every cell has the
 //! same motion).
 
-use ipsf_core::{Error, Result};
+use std::path::Path;
+
+use ipsf_core::io::read_npy_f64;
+use ipsf_core::{Error, Limits, Result};
 use ipsf_optics::Camera;
 use ipsf_psf::LinearMotion;
-use ndarray::Array2;
+use ndarray::{Array2, Ix2};
 use rayon::prelude::*;
 
 use crate::kernels::{
@@ -477,6 +480,23 @@ pub fn motion_kernels(
         normalised_from: None,
     };
     Ok(field_or_single(field, summary))
+}
+
+/// A motion map (`mu_map`, `angle_map`) read from a `.npy` file
+/// ([`read_npy_f64`], the values' checks are [`motion_kernels`]').
+///
+/// # Errors
+/// As [`read_npy_f64`]; [`Error::Invalid`] naming the file for an array
+/// that is not 2-D.
+pub fn read_motion_map(path: &Path, limits: &Limits) -> Result<Array2<f64>> {
+    read_npy_f64(path, limits)?
+        .into_dimensionality::<Ix2>()
+        .map_err(|_| {
+            Error::invalid(
+                path.display().to_string(),
+                "a motion map must be a 2-D (height x width) array",
+            )
+        })
 }
 
 /// The motion parameters as a front end receives them (the command line's

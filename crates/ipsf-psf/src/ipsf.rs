@@ -152,7 +152,7 @@ impl LinearMotion {
         }
         if !(self.focus_offset.is_finite() && (-1.0..=1.0).contains(&self.focus_offset)) {
             return Err(Error::invalid(
-                "focus-offset",
+                "focus_offset",
                 format!("must be in [-1, 1], got {:?}", self.focus_offset),
             ));
         }

@@ -75,9 +75,9 @@ impl Levin {
     /// [`Error::Invalid`] naming the parameter.
     pub fn validate(&self) -> Result<()> {
         for (what, v) in [
-            ("max-speed", self.max_speed_px),
-            ("object-speed", self.object_speed_px),
-            ("radius-static", self.static_radius_px),
+            ("max_speed", self.max_speed_px),
+            ("object_speed", self.object_speed_px),
+            ("radius_static", self.static_radius_px),
         ] {
             if v.abs() > MAX_PX {
                 return Err(Error::invalid(
@@ -88,7 +88,7 @@ impl Levin {
         }
         if !(self.max_speed_px.is_finite() && self.max_speed_px > MIN_SPEED_PX) {
             return Err(Error::invalid(
-                "max-speed",
+                "max_speed",
                 format!(
                     "must be a finite number > {MIN_SPEED_PX:?} px per exposure, got {:?}",
                     self.max_speed_px
@@ -97,13 +97,13 @@ impl Levin {
         }
         if !self.object_speed_px.is_finite() {
             return Err(Error::invalid(
-                "object-speed",
+                "object_speed",
                 format!("must be finite, got {:?}", self.object_speed_px),
             ));
         }
         if !(self.static_radius_px.is_finite() && self.static_radius_px >= 0.0) {
             return Err(Error::invalid(
-                "radius-static",
+                "radius_static",
                 format!(
                     "must be a finite number >= 0 px, got {:?}",
                     self.static_radius_px

@@ -324,31 +324,6 @@ fn array_of(py: Python<'_>, image: Image) -> Bound<'_, PyArrayDyn<f32>> {
     out.into_dyn().into_pyarray(py)
 }
 
-/// A kernel side from Python (`None`: the whole support).
-fn sizing(size: Option<i64>) -> ipsf_core::Result<ipsf_psf::Sizing> {
-    let limits = Limits::default();
-    let size = match size {
-        None => None,
-        Some(n) if n <= 0 || n % 2 == 0 => {
-            return Err(Error::invalid(
-                "size",
-                format!("must be an odd positive number, got {n}"),
-            ));
-        }
-        Some(n) if n as u64 > limits.max_kernel_side as u64 => {
-            return Err(Error::invalid(
-                "size",
-                format!(
-                    "{n} exceeds the kernel side limit {}",
-                    limits.max_kernel_side
-                ),
-            ));
-        }
-        Some(n) => Some(n as usize),
-    };
-    Ok(ipsf_psf::Sizing { size, limits })
-}
-
 /// The IPSF of linear motion (see `ipsf kernel`).
 #[pyfunction]
 #[pyo3(signature = (radius, mu=0.0, angle=0.0, focus_offset=0.0, size=None, method="analytic"))]
@@ -377,7 +352,7 @@ fn kernel<'py>(
         focus_offset,
     };
     let k = run(py, || {
-        let sizing = sizing(size)?;
+        let sizing = ipsf_pipeline::params::kernel_sizing(size, Limits::default())?;
         if numeric {
             ipsf_psf::ipsf_numeric_linear(&motion, &sizing, &ipsf_psf::NumericOptions::default())
         } else {
@@ -402,7 +377,12 @@ fn levin_kernel<'py>(
         object_speed_px: object_speed,
         static_radius_px: radius_static,
     };
-    let k = run(py, || ipsf_psf::levin(&p, &sizing(size)?))?;
+    let k = run(py, || {
+        ipsf_psf::levin(
+            &p,
+            &ipsf_pipeline::params::kernel_sizing(size, Limits::default())?,
+        )
+    })?;
     Ok(k.kernel.into_pyarray(py))
 }
 

@@ -4,7 +4,7 @@
 //! and the Poisson-Gaussian noise fit the pipeline uses.
 //!
 //! Every argument is checked here, before the image array is copied: the
-//! method flags ([`Method::from_flags`]), transfer functions, the
+//! method flags ([`deblur_method`]), transfer functions, the
 //! saturation level, and the kernel source with the command line's rules
 //! (exactly one of a kernel, a radius, a camera file; the motion only with
 //! a radius; the depth and crop only with a camera). Parameters are named
@@ -13,13 +13,14 @@
 use std::path::PathBuf;
 
 use ipsf_calib::{CalibError, CalibrateOptions, CalibrationReport, Target, linear_shot};
-use ipsf_core::io::{WriteOptions, read_image, read_kernel};
+use ipsf_core::io::{WriteOptions, read_image};
 use ipsf_core::{Error, Image, Limits, Transfer};
+use ipsf_pipeline::params::deblur_method;
 use ipsf_pipeline::{
     DeblurRequest, KernelParams, KernelSource, KernelSpec, MotionParams, Photo, Saturation,
-    deblur_photo,
+    deblur_photo, read_motion_map,
 };
-use ipsf_restore::{Boundary, Kernel, Method, MethodKind};
+use ipsf_restore::{Boundary, Kernel, MethodKind};
 use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyReadonlyArray2};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -45,21 +46,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 fn limits() -> (u64, usize) {
     let l = Limits::default();
     (l.max_pixels, l.max_kernel_side)
-}
-
-/// The command line's flag names, as Python spells the parameters.
-fn py_names(e: Error) -> Error {
-    match e {
-        Error::Invalid { what, message } => {
-            let what = match what.as_str() {
-                // Names the pipeline (camera_crop) and the PSF crate give with hyphens.
-                "camera-crop" | "focus-offset" => what.replace('-', "_"),
-                _ => what,
-            };
-            Error::Invalid { what, message }
-        }
-        other => other,
-    }
 }
 
 /// A transfer function parameter (`linear`, `srgb`, `gamma:G`), naming
@@ -147,13 +133,7 @@ fn deblur<'py>(
         .map(|b| b.parse::<Boundary>())
         .transpose()
         .map_err(|e| parse_err("boundary", e))?;
-    if noise_weights && noise_sigma.is_some() {
-        return Err(PyValueError::new_err(
-            "noise_weights: weights by the fitted noise; it does not apply with noise_sigma",
-        ));
-    }
-    let method =
-        Method::from_flags(kind, nsr, noise_sigma, iterations).map_err(|e| to_py(py_names(e)))?;
+    let method = deblur_method(kind, nsr, noise_sigma, iterations, noise_weights).map_err(to_py)?;
     let transfer = transfer_of("transfer", transfer).map_err(to_py)?;
     let out_transfer = out_transfer
         .map(|t| transfer_of("out_transfer", t))
@@ -207,34 +187,7 @@ fn deblur<'py>(
         // camera file fails before a large photograph is read.
         let (source, array_kernel) = match spec {
             KernelSpec::Array(k) => (None, Some(k)),
-            KernelSpec::File(p) => {
-                not_a_folder(&p)?;
-                let kernel = read_kernel(&p, &limits)?;
-                (
-                    Some(KernelSource::Array {
-                        kernel,
-                        name: p.display().to_string(),
-                    }),
-                    None,
-                )
-            }
-            KernelSpec::Ipsf(m) => (Some(KernelSource::Ipsf(m)), None),
-            KernelSpec::Camera {
-                path,
-                depth_mm,
-                crop,
-            } => {
-                not_a_folder(&path)?;
-                let camera = ipsf_optics::Camera::from_file(&path)?;
-                (
-                    Some(KernelSource::Camera {
-                        camera: Box::new(camera),
-                        depth_mm,
-                        crop,
-                    }),
-                    None,
-                )
-            }
+            spec => (Some(spec.load(&limits, not_a_folder)?), None),
         };
         let photo = match (stored, path) {
             (Some(img), _) => Photo::from_stored(img, transfer, saturation),
@@ -261,15 +214,7 @@ fn deblur<'py>(
                 Some(MapArg::Array(a)) => Ok(Some(a)),
                 Some(MapArg::Path(p)) => {
                     not_a_folder(&p)?;
-                    let m = ipsf_core::io::read_npy_f64(&p, &limits)?;
-                    m.into_dimensionality::<ndarray::Ix2>()
-                        .map(Some)
-                        .map_err(|_| {
-                            Error::invalid(
-                                p.display().to_string(),
-                                "a motion map must be a 2-D (height x width) array",
-                            )
-                        })
+                    read_motion_map(&p, &limits).map(Some)
                 }
             }
         };
@@ -290,7 +235,7 @@ fn deblur<'py>(
         req.out_transfer = out_transfer;
         req.noise_weights = noise_weights;
         req.clip = clip;
-        let (out, report) = deblur_photo(&photo, &req, &|_, _| {}).map_err(py_names)?;
+        let (out, report) = deblur_photo(&photo, &req, &|_, _| {})?;
         let json =
             serde_json::to_string(&report).map_err(|e| Error::invalid("report", e.to_string()))?;
         Ok((out, json, report.lines()))
