@@ -92,6 +92,7 @@ pub mod camera;
 pub mod config;
 pub mod datasheet;
 pub mod design;
+pub mod kernel;
 pub mod lens;
 
 pub use camera::{Camera, Capture, ImagePoint};
@@ -100,4 +101,5 @@ pub use config::{
 };
 pub use datasheet::{CameraFile, Conversion, SENSOR_FORMATS};
 pub use design::{Design, DesignQuery, DesignReport, design, mu_map};
+pub use kernel::DeblurKernel;
 pub use lens::{Lens, TelecentricLens, ThinLens};

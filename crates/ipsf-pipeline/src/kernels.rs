@@ -7,7 +7,7 @@ use std::str::FromStr;
 
 use ipsf_core::io::read_kernel;
 use ipsf_core::{Error, Limits, Result};
-use ipsf_optics::Camera;
+use ipsf_optics::{Camera, DeblurKernel};
 use ipsf_psf::{LinearMotion, Sizing, ipsf_analytic};
 use ipsf_restore::{Kernel, KernelField};
 use ndarray::Array2;
@@ -229,21 +229,24 @@ pub(crate) fn field_or_single(
     (Kernels::Field(field), summary)
 }
 
-/// The blur speed `s_b` of `camera`'s sweep at `depth_mm`, px/s.
+/// The blur speed `s_b` of `camera`'s sweep at `depth_mm` (px/s) and the
+/// static IPSF the camera is deblurred with there
+/// ([`Camera::deblur_kernel`]: `R = s_b T / 2`, the depth's focus offset
+/// clamped to `[-1, 1]`).
 ///
 /// # Errors
 /// [`Error::Invalid`] naming `camera` for a depth out of the sweep's range
 /// or a camera without a focus sweep.
-pub(crate) fn sweep_blur_speed(camera: &Camera, depth_mm: f64) -> Result<f64> {
+pub(crate) fn sweep_ipsf(camera: &Camera, depth_mm: f64) -> Result<(f64, LinearMotion)> {
     camera.check_depth(depth_mm)?;
     let sb = camera.blur_speed_px_per_s(depth_mm);
-    if sb <= 0.0 {
-        return Err(Error::invalid(
+    match camera.deblur_kernel(depth_mm) {
+        DeblurKernel::Ipsf(m) if sb > 0.0 => Ok((sb, m)),
+        _ => Err(Error::invalid(
             "camera",
             "has no focus sweep: no IPSF to deblur with",
-        ));
+        )),
     }
-    Ok(sb)
 }
 
 /// The sensor region a frame of `frame = (height, width)` shows: `crop`,
@@ -346,9 +349,8 @@ pub fn camera_kernel_field(
     axis_px: (f64, f64),
 ) -> Result<(KernelField, Vec<LinearMotion>)> {
     let depth = depth_mm.unwrap_or_else(|| camera.focus_mm());
-    let sb = sweep_blur_speed(camera, depth)?;
-    let radius_px = camera.kernel_radius_px(depth);
-    let focus_offset = camera.focus_offset(depth).unwrap_or(0.0).clamp(-1.0, 1.0);
+    let (sb, static_ipsf) = sweep_ipsf(camera, depth)?;
+    let (radius_px, focus_offset) = (static_ipsf.radius_px, static_ipsf.focus_offset);
     let t_f = camera.focus_time_s(depth).unwrap_or(0.0);
     let (cy, cx) = axis_px;
     let static_lens = camera.radial_speed_px_per_s(1.0, depth, t_f) == 0.0;

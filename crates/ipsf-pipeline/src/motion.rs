@@ -23,7 +23,7 @@ use rayon::prelude::*;
 
 use crate::kernels::{
     KernelSource, KernelSummary, Kernels, check_crop, field_or_single, motion_kernel_field,
-    sweep_blur_speed,
+    sweep_ipsf,
 };
 
 /// Where the motion comes from.
@@ -406,14 +406,14 @@ fn base_of<'a>(
         } => {
             let region = check_crop(camera, frame, *crop)?;
             let depth = depth_mm.unwrap_or_else(|| camera.focus_mm());
-            let sb = sweep_blur_speed(camera, depth)?;
+            let (sb, static_ipsf) = sweep_ipsf(camera, depth)?;
             let (cx, cy) = camera.centre_px();
             let axis = (cy - region.y_px as f64, cx - region.x_px as f64);
             (
                 "camera",
                 Base {
-                    radius_px: camera.kernel_radius_px(depth),
-                    focus_offset: camera.focus_offset(depth).unwrap_or(0.0).clamp(-1.0, 1.0),
+                    radius_px: static_ipsf.radius_px,
+                    focus_offset: static_ipsf.focus_offset,
                     sb_px_per_s: sb,
                     camera: Some((camera.as_ref(), depth, axis)),
                 },

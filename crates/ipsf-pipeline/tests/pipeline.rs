@@ -34,6 +34,29 @@ fn telecentric_camera_gives_one_static_kernel() {
     assert_eq!(f.kernel(0, 0).array(), &want);
 }
 
+/// The simulator's kernel for a capture (`kernel.npy`) is the one the
+/// pipeline deblurs the camera's frame with: one choice
+/// ([`ipsf_optics::Camera::deblur_kernel`]), at the focus distance and off
+/// it (a focus offset).
+#[test]
+fn simulator_and_pipeline_choose_one_camera_kernel() {
+    use ipsf_pipeline::{KernelSource, Kernels};
+    let cam = camera("paper_telecentric.toml");
+    for depth in [cam.focus_mm(), cam.focus_mm() + 1.0] {
+        let (sim_kernel, info) = ipsf_sim::deblur_kernel(&cam, depth).unwrap();
+        let source = KernelSource::Camera {
+            camera: Box::new(cam.clone()),
+            depth_mm: Some(depth),
+            crop: None,
+        };
+        let Kernels::Single(k) = source.resolve((512, 512)).unwrap().0 else {
+            panic!("a telecentric camera gives one kernel");
+        };
+        assert_eq!(k.array(), &sim_kernel, "depth {depth} mm");
+        assert_eq!(info.kind, "ipsf");
+    }
+}
+
 /// Thin lens swept 50 mm at 300 mm (examples/cameras/thin_camera_sweep.toml):
 /// the camera file's closed form `mu = 2 X / a = r / 200 px` at image radius
 /// `r`, direction away from the centre; the centre cell is static.

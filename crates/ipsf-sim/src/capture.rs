@@ -3,7 +3,7 @@
 
 use ipsf_core::{Kernel, Result};
 use ipsf_optics::{Camera, CameraConfig, Capture as CaptureMode};
-use ipsf_psf::{LinearMotion, Sizing, ipsf_analytic, pillbox};
+use ipsf_psf::Sizing;
 use ndarray::Array2;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -315,7 +315,8 @@ pub struct KernelInfo {
     pub focus_offset: f64,
 }
 
-/// The kernel the method deblurs a capture of depth `z_ref_mm` with:
+/// The kernel the method deblurs a capture of depth `z_ref_mm` with, as
+/// the camera chooses it for the pipeline too ([`Camera::deblur_kernel`]):
 ///
 /// - focus sweep: the static IPSF ([`ipsf_psf::ipsf_analytic`], `mu = 0`) of
 ///   `R = s_b T / 2` at the reference depth and its focus offset (clamped to
@@ -327,64 +328,16 @@ pub struct KernelInfo {
 /// # Errors
 /// From the kernel constructors (sizes over the limits).
 pub fn deblur_kernel(camera: &Camera, z_ref_mm: f64) -> Result<(Kernel, KernelInfo)> {
-    match *camera.capture() {
-        CaptureMode::FocusSweep { .. } => {
-            let r = camera.kernel_radius_px(z_ref_mm);
-            let f = camera
-                .focus_offset(z_ref_mm)
-                .unwrap_or(0.0)
-                .clamp(-1.0, 1.0);
-            let k = ipsf_analytic(
-                &LinearMotion {
-                    radius_px: r,
-                    mu: 0.0,
-                    angle_deg: 0.0,
-                    focus_offset: f,
-                },
-                &Sizing::auto(),
-            )?;
-            Ok((
-                k.kernel,
-                KernelInfo {
-                    kind: "ipsf",
-                    radius_px: r,
-                    focus_offset: f,
-                },
-            ))
-        }
-        CaptureMode::Levin { max_speed_px_per_s } => {
-            let r = camera.blur_radius_px(z_ref_mm, 0.0);
-            // The a of docs/CONVENTIONS.md (px per exposure) is the camera's S T.
-            let k = ipsf_psf::levin(
-                &ipsf_psf::Levin {
-                    max_speed_px: max_speed_px_per_s * camera.exposure_s(),
-                    object_speed_px: 0.0,
-                    static_radius_px: r,
-                },
-                &Sizing::auto(),
-            )?;
-            Ok((
-                k.kernel,
-                KernelInfo {
-                    kind: "levin",
-                    radius_px: r,
-                    focus_offset: 0.0,
-                },
-            ))
-        }
-        CaptureMode::Static => {
-            let r = camera.blur_radius_px(z_ref_mm, 0.0);
-            let k = pillbox(r, &Sizing::auto())?;
-            Ok((
-                k.kernel,
-                KernelInfo {
-                    kind: "pillbox",
-                    radius_px: r,
-                    focus_offset: 0.0,
-                },
-            ))
-        }
-    }
+    let choice = camera.deblur_kernel(z_ref_mm);
+    let k = choice.kernel(&Sizing::auto())?;
+    Ok((
+        k.kernel,
+        KernelInfo {
+            kind: choice.kind(),
+            radius_px: choice.radius_px(),
+            focus_offset: choice.focus_offset(),
+        },
+    ))
 }
 
 /// Depth of the front-most surface at the frame centre at `t = 0`.
