@@ -300,7 +300,9 @@ fn write_kernel(path: &Path, format: OutFormat, k: &Kernel) -> anyhow::Result<()
 }
 
 /// `N` lines of `N` comma-separated values, each printed so it reads back
-/// to the same `f64`.
+/// to the same `f64`. Numbers only, so no quoting: written by hand as the
+/// experiments' tables are (the `csv` crate measured against them gave the
+/// same bytes in the same time; see `ipsf-experiments`' `table.rs`).
 fn csv(k: &Kernel) -> String {
     let mut s = String::with_capacity(k.len() * 24);
     for row in k.rows() {

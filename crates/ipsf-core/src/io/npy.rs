@@ -20,6 +20,20 @@
 //!
 //! Every size in the header is checked against [`Limits`] before any array
 //! memory is allocated, and the data length is checked against the shape.
+//!
+//! Hand-written rather than `npyz` or `ndarray-npy`, by measurement (issue
+//! 27, against npyz 0.9.1 with these limits checked from its header before
+//! the data): npyz did not panic on 20,000 mutants of `tests/data/*.npy`,
+//! but it reads a big-endian `>f8` file that this reader
+//! refuses with a message naming the fix (the `bad_*.npy` golden files),
+//! and its errors are not one clear line: "failed to fill whole buffer"
+//! for truncated data (here: the shape, the bytes needed and found), a
+//! seven-line parser trace for a `;` in the header dict (here: "expected
+//! ':' at byte 8"). The header checks and their messages would stay here
+//! around it, and only the byte reading would move; reading a
+//! 4096 x 4096 `<f4` file as `f64` took 0.262 s with npyz against 0.205 s
+//! here (best of 5). `ndarray-npy` 0.11 needs rustc 1.88, above this
+//! workspace's `rust-version` 1.85.
 
 use std::io::{self, Read, Write};
 use std::path::Path;
