@@ -9,7 +9,8 @@ use ndarray::Array2;
 use crate::boundary::{Boundary, Geometry};
 use crate::kernel::Kernel;
 use crate::nsr::Nsr;
-use crate::operator::{BlurOperator, FourierSolve, Reg, power};
+use crate::operator::{BlurOperator, DataTerm, FourierSolve, Reg, power};
+use crate::repredict::DirectRepredict;
 
 /// One kernel on one padded grid (image shape, boundary, gap): the padding
 /// geometry, the FFT plan, the kernel's transfer function and the exact
@@ -22,6 +23,8 @@ pub struct Convolution<T: Real> {
     pub(crate) fourier: FourierSolve<T>,
     /// The kernel's transfer function on the padded grid.
     pub(crate) tf: Spectrum<T>,
+    /// The kernel's taps, row-major (side `2 r + 1`), for direct sums.
+    pub(crate) taps: Vec<T>,
 }
 
 impl<T: Real> Convolution<T> {
@@ -33,7 +36,13 @@ impl<T: Real> Convolution<T> {
         let fft = Fft2::new(geom.y.padded, geom.x.padded);
         let tf = transfer_function(&fft, kernel.array().view());
         let fourier = FourierSolve::new(fft, power(&tf));
-        Convolution { geom, fourier, tf }
+        let taps = kernel.array().iter().map(|&v| T::of64(v)).collect();
+        Convolution {
+            geom,
+            fourier,
+            tf,
+            taps,
+        }
     }
 
     /// The FFT plan of the padded grid.
@@ -176,6 +185,11 @@ impl<T: Real> BlurOperator<T> for Convolution<T> {
 
     fn is_shift_invariant(&self) -> bool {
         true
+    }
+
+    fn direct_repredict(&self, data: &DataTerm<T>) -> Option<DirectRepredict<T>> {
+        let side = (self.taps.len() as f64).sqrt() as usize;
+        DirectRepredict::new(data, &self.taps, side / 2, self.fft(), &self.tf)
     }
 
     fn solve_data(

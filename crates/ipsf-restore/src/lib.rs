@@ -78,6 +78,7 @@ pub mod noise;
 mod nsr;
 pub mod operator;
 pub mod reach;
+pub mod repredict;
 pub mod solvers;
 pub mod space_variant;
 pub mod sparse;

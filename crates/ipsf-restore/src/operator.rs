@@ -51,6 +51,16 @@ pub trait BlurOperator<T: Real>: Sync {
     /// Whether `H` is one kernel, so that [`BlurOperator::fourier`] is exact.
     fn is_shift_invariant(&self) -> bool;
 
+    /// The re-predicting x-step with `H` applied directly where `data` is
+    /// incomplete ([`crate::repredict`]), where this operator has one and
+    /// it costs less than the transforms; `None` by default.
+    fn direct_repredict(
+        &self,
+        _data: &DataTerm<T>,
+    ) -> Option<crate::repredict::DirectRepredict<T>> {
+        None
+    }
+
     /// `out = (|H|^2 + R)^-1 (H^T u + c g)` by the Fourier solve: the
     /// half-quadratic x-step with the data `u` (exact where
     /// [`BlurOperator::is_shift_invariant`]); `g_row(i, row)` writes row

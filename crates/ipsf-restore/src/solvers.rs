@@ -256,7 +256,14 @@ pub fn sparse_prior<T: Real>(
     let (mut wx, mut wy, mut dtw, mut b) = (zeros(), zeros(), zeros(), zeros());
     // One kernel, masked data: the re-predicted observation.
     let repredict = invariant && !data.is_full();
-    let mut u = if repredict {
+    // Its data's incomplete part applied directly where that is cheaper
+    // (one transform pair per x-step instead of five transforms).
+    let mut direct = if repredict {
+        op.direct_repredict(data)
+    } else {
+        None
+    };
+    let mut u = if repredict && direct.is_none() {
         data.y.clone()
     } else {
         Vec::new()
@@ -288,7 +295,10 @@ pub fn sparse_prior<T: Real>(
                 // The Fourier solve of the re-predicted data, D^T w formed
                 // row by row inside the transform.
                 let g_row = |i: usize, row: &mut [T]| divergence_row(&wx, &wy, ph, pw, i, row);
-                op.solve_data(&u, &g_row, kappa, reg, x);
+                match &direct {
+                    Some(d) => d.solve(op.fourier(), &g_row, kappa, reg, x),
+                    None => op.solve_data(&u, &g_row, kappa, reg, x),
+                }
             }
             // (H^T M H + kappa D^T D) x = H^T M y + kappa D^T w: exactly,
             // or by conjugate-gradient steps from the x above.
@@ -305,12 +315,19 @@ pub fn sparse_prior<T: Real>(
             }
             done += 1;
             if done < total && !hx.is_empty() {
-                op.forward(x, &mut hx);
+                match &direct {
+                    // H x on the incomplete pixels only: all that the
+                    // re-prediction and the active set read.
+                    Some(d) => d.predict(x, pw, &mut hx),
+                    None => op.forward(x, &mut hx),
+                }
                 if data.update_active_set(&hx) && !hty.is_empty() {
                     data_rhs(op, data, &mut hty);
                 }
-                if repredict {
-                    data.repredict(&hx, &mut u);
+                match &mut direct {
+                    Some(d) => d.repredict(data, &hx, pw),
+                    None if repredict => data.repredict(&hx, &mut u),
+                    None => {}
                 }
             }
             progress(done, total);
