@@ -292,6 +292,8 @@ pub struct Fft2<T: Real> {
     col_inv: Arc<dyn Fft<T>>,
     /// Row-major `h x wc` workspace of the row passes, kept between calls.
     rows: Mutex<Vec<Complex<T>>>,
+    /// Spectra given back by [`Fft2::recycle`], for [`Fft2::scratch`].
+    spare: Mutex<Vec<Spectrum<T>>>,
 }
 
 impl<T: Real> Fft2<T> {
@@ -320,6 +322,7 @@ impl<T: Real> Fft2<T> {
             col_fwd,
             col_inv,
             rows: Mutex::new(Vec::new()),
+            spare: Mutex::new(Vec::new()),
         }
     }
 
@@ -341,6 +344,25 @@ impl<T: Real> Fft2<T> {
     /// A zero spectrum of this size.
     pub fn spectrum(&self) -> Spectrum<T> {
         Spectrum::zeros(self.h, self.wc)
+    }
+
+    /// A spectrum of this size whose contents are unspecified: one given
+    /// back by [`Fft2::recycle`] if there is one, else a new zero one. For
+    /// the scratch of [`Fft2::filter`] and the output of [`Fft2::forward`],
+    /// which write every element: a fresh 24 MP spectrum is ~100 MB that
+    /// the allocator zeroes page by page (about 10 % of a 24 MP deblur).
+    pub fn scratch(&self) -> Spectrum<T> {
+        let spare = self.spare.lock().unwrap_or_else(|e| e.into_inner()).pop();
+        spare.unwrap_or_else(|| self.spectrum())
+    }
+
+    /// Keeps `spec` (of this size) for a later [`Fft2::scratch`]; at most
+    /// two are kept.
+    pub fn recycle(&self, spec: Spectrum<T>) {
+        let mut spare = self.spare.lock().unwrap_or_else(|e| e.into_inner());
+        if (spec.h, spec.wc) == (self.h, self.wc) && spare.len() < 2 {
+            spare.push(spec);
+        }
     }
 
     /// `1 / (h w)`: the inverse transform's normalisation.

@@ -87,7 +87,7 @@ impl<T: Real> Convolution<T> {
         let (h, w) = self.geom.frame_shape();
         let mut out = vec![0f32; h * w];
         let fft = self.fft();
-        let mut spec = fft.spectrum();
+        let mut spec = fft.scratch();
         fft.filter(
             |q, row| self.geom.fill_row(data, fill, q, row),
             f,
@@ -96,6 +96,7 @@ impl<T: Real> Convolution<T> {
             &mut out,
             |v| v.to_f32(),
         );
+        fft.recycle(spec);
         Array2::from_shape_vec((h, w), out).expect("shape")
     }
 
@@ -145,7 +146,7 @@ impl<T: Real> Convolution<T> {
     fn convolve(&self, x: &[T], out: &mut [T], adjoint: bool) {
         let fft = self.fft();
         let w = fft.width();
-        let mut spec = fft.spectrum();
+        let mut spec = fft.scratch();
         fft.filter(
             |q, row| row.copy_from_slice(&x[q * w..(q + 1) * w]),
             |j0, data| {
@@ -163,6 +164,7 @@ impl<T: Real> Convolution<T> {
             out,
             |v| v,
         );
+        fft.recycle(spec);
     }
 }
 
@@ -202,10 +204,10 @@ impl<T: Real> BlurOperator<T> for Convolution<T> {
     ) {
         let fft = self.fft();
         let h = fft.height();
-        let mut us = fft.spectrum();
-        fft.forward_slice(u, &mut us);
-        let (us, tf, h2) = (us.as_slice(), self.tf.as_slice(), self.fourier.h2());
-        let mut spec = fft.spectrum();
+        let mut u_spec = fft.scratch();
+        fft.forward_slice(u, &mut u_spec);
+        let (us, tf, h2) = (u_spec.as_slice(), self.tf.as_slice(), self.fourier.h2());
+        let mut spec = fft.scratch();
         fft.filter(
             g_row,
             |j0, data| {
@@ -225,5 +227,7 @@ impl<T: Real> BlurOperator<T> for Convolution<T> {
             out,
             |v| v,
         );
+        fft.recycle(spec);
+        fft.recycle(u_spec);
     }
 }

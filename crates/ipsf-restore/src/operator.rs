@@ -182,7 +182,7 @@ impl<T: Real> FourierSolve<T> {
     /// the frequency passes unchanged).
     pub fn solve(&self, r: &[T], s: T, reg: Reg<T>, out: &mut [T]) {
         let (h, w) = (self.fft.height(), self.fft.width());
-        let mut spec = self.fft.spectrum();
+        let mut spec = self.fft.scratch();
         self.fft.filter(
             |i, row| row.copy_from_slice(&r[i * w..(i + 1) * w]),
             |j0, data| {
@@ -202,6 +202,7 @@ impl<T: Real> FourierSolve<T> {
             out,
             |v| v,
         );
+        self.fft.recycle(spec);
     }
 }
 

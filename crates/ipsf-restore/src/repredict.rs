@@ -298,7 +298,7 @@ impl<T: Real> DirectRepredict<T> {
         let fft = fourier.fft();
         let (h, w) = (fft.height(), fft.width());
         let (g0, h2) = (self.g0.as_slice(), fourier.h2());
-        let mut spec = fft.spectrum();
+        let mut spec = fft.scratch();
         fft.filter(
             |i, row| {
                 g_row(i, row);
@@ -324,6 +324,7 @@ impl<T: Real> DirectRepredict<T> {
             out,
             |v| v,
         );
+        fft.recycle(spec);
     }
 }
 
