@@ -8,8 +8,8 @@
 //! round-trip formatting (`f64` `Display`), so reading the file back gives
 //! the same bits; a non-finite number is written `nan`, `inf` or `-inf`.
 //!
-//! Hand-written rather than with the `csv` crate, by measurement (issue
-//! 27, csv 1.4): writing a 200,000-row table gave the same bytes in the
+//! Hand-written rather than with the `csv` crate, by measurement (csv
+//! 1.4): writing a 200,000-row table gave the same bytes in the
 //! same time (0.091 s against 0.090 s), since these cells never need
 //! quoting; reading, the crate's error for a short row ("CSV error: record
 //! 2 (line: 3, byte: 8): found record with 1 fields, but the previous

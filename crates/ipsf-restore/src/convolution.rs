@@ -25,6 +25,8 @@ pub struct Convolution<T: Real> {
     pub(crate) tf: Spectrum<T>,
     /// The kernel's taps, row-major (side `2 r + 1`), for direct sums.
     pub(crate) taps: Vec<T>,
+    /// `r`, half the taps' side.
+    pub(crate) taps_radius: usize,
 }
 
 impl<T: Real> Convolution<T> {
@@ -42,6 +44,7 @@ impl<T: Real> Convolution<T> {
             fourier,
             tf,
             taps,
+            taps_radius: kernel.array().nrows() / 2,
         }
     }
 
@@ -190,8 +193,7 @@ impl<T: Real> BlurOperator<T> for Convolution<T> {
     }
 
     fn direct_repredict(&self, data: &DataTerm<T>) -> Option<DirectRepredict<T>> {
-        let side = (self.taps.len() as f64).sqrt() as usize;
-        DirectRepredict::new(data, &self.taps, side / 2, self.fft(), &self.tf)
+        DirectRepredict::new(data, &self.taps, self.taps_radius, self.fft(), &self.tf)
     }
 
     fn solve_data(
@@ -203,24 +205,15 @@ impl<T: Real> BlurOperator<T> for Convolution<T> {
         out: &mut [T],
     ) {
         let fft = self.fft();
-        let h = fft.height();
         let mut u_spec = fft.scratch();
         fft.forward_slice(u, &mut u_spec);
-        let (us, tf, h2) = (u_spec.as_slice(), self.tf.as_slice(), self.fourier.h2());
+        let (us, tf) = (u_spec.as_slice(), self.tf.as_slice());
         let mut spec = fft.scratch();
         fft.filter(
             g_row,
             |j0, data| {
-                for (b, col) in data.chunks_exact_mut(h).enumerate() {
-                    let v = j0 + b;
-                    let base = v * h;
-                    for (k, d) in col.iter_mut().enumerate() {
-                        let i = base + k;
-                        let num = tf[i].conj() * us[i] + *d * c;
-                        let den = h2[i] + reg.symbol(self.fourier.lap(k, v));
-                        *d = if den > T::zero() { num / den } else { num };
-                    }
-                }
+                self.fourier
+                    .divide_block(j0, data, T::one(), reg, |i, d| tf[i].conj() * us[i] + d * c)
             },
             &mut spec,
             self.fourier.full(),

@@ -170,6 +170,33 @@ impl<T: Real> FourierSolve<T> {
         self.ly[u] + self.lx[v]
     }
 
+    /// Block `data` of a spectrum (columns from `j0`, as
+    /// [`Fft2::filter`] hands them) divided by `s |H|^2 + R`: each value
+    /// `d` at column-major index `i` becomes `num(i, d) / (s |H|^2 + R)`,
+    /// or `num(i, d)` where the denominator vanishes. The one spectral step
+    /// of every Fourier x-step.
+    #[inline]
+    pub(crate) fn divide_block(
+        &self,
+        j0: usize,
+        data: &mut [Complex<T>],
+        s: T,
+        reg: Reg<T>,
+        num: impl Fn(usize, Complex<T>) -> Complex<T>,
+    ) {
+        let h = self.fft.height();
+        for (b, col) in data.chunks_exact_mut(h).enumerate() {
+            let v = j0 + b;
+            let base = v * h;
+            for (u, d) in col.iter_mut().enumerate() {
+                let i = base + u;
+                let n = num(i, *d);
+                let den = s * self.h2[i] + reg.symbol(self.lap(u, v));
+                *d = if den > T::zero() { n / den } else { n };
+            }
+        }
+    }
+
     pub(crate) fn full(&self) -> Crop {
         Crop {
             row0: 0,
@@ -181,22 +208,11 @@ impl<T: Real> FourierSolve<T> {
     /// `out = F^-1[F(r) / (s |H|^2 + R)]` (where the denominator vanishes,
     /// the frequency passes unchanged).
     pub fn solve(&self, r: &[T], s: T, reg: Reg<T>, out: &mut [T]) {
-        let (h, w) = (self.fft.height(), self.fft.width());
+        let w = self.fft.width();
         let mut spec = self.fft.scratch();
         self.fft.filter(
             |i, row| row.copy_from_slice(&r[i * w..(i + 1) * w]),
-            |j0, data| {
-                for (b, col) in data.chunks_exact_mut(h).enumerate() {
-                    let v = j0 + b;
-                    let h2 = &self.h2[v * h..(v + 1) * h];
-                    for (u, d) in col.iter_mut().enumerate() {
-                        let den = s * h2[u] + reg.symbol(self.lap(u, v));
-                        if den > T::zero() {
-                            *d /= den;
-                        }
-                    }
-                }
-            },
+            |j0, data| self.divide_block(j0, data, s, reg, |_, d| d),
             &mut spec,
             self.full(),
             out,

@@ -15,12 +15,12 @@
 //! left are one forward (of `H^T e + c g`, formed row by row) and one
 //! inverse, against two forward and one inverse for the x-step and another
 //! pair for `H x'` over the whole grid. [`DirectRepredict::worth_it`] says
-//! when the direct sums cost less than the two transforms they replace.
+//! when the direct sums cost less than the three transforms they replace.
 //!
 //! Everything is circular on the padded grid, as the FFT model is: the
 //! result equals the transform path's up to rounding.
 
-use ipsf_core::fft::{Complex, Fft2, Real, Spectrum};
+use ipsf_core::fft::{Fft2, Real, Spectrum};
 use rayon::prelude::*;
 
 use crate::operator::{DataTerm, FourierSolve, Reg};
@@ -148,7 +148,7 @@ fn gather<T: Real>(
                 let seg = &mut row[c0..c1];
                 seg.iter_mut().for_each(|v| *v = T::zero());
                 for a in 0..side {
-                    let si = (i + h * (r / h + 1) + r - a) % h;
+                    let si = (i as isize + r as isize - a as isize).rem_euclid(h as isize) as usize;
                     let srow = &src[si * w..(si + 1) * w];
                     for b in 0..side {
                         let t = taps[a * side + b];
@@ -161,6 +161,19 @@ fn gather<T: Real>(
         });
 }
 
+/// `S` (the pixels of `data` with weight below 1, and the saturated ones)
+/// and `S` dilated by `r`, on the padded `h x w` grid.
+fn support<T: Real>(data: &DataTerm<T>, m: &[T], h: usize, w: usize, r: usize) -> (Runs, Runs) {
+    let mut mask: Vec<bool> = m.par_iter().map(|&v| v < T::one()).collect();
+    for &(k, _) in &data.saturated {
+        mask[k] = true;
+    }
+    (
+        Runs::of_mask(&mask, h, w),
+        Runs::of_mask(&dilate(&mask, h, w, r), h, w),
+    )
+}
+
 /// The re-predicting x-step of one kernel with the data's incomplete part
 /// applied directly (see the module docs).
 pub struct DirectRepredict<T: Real> {
@@ -168,6 +181,9 @@ pub struct DirectRepredict<T: Real> {
     taps: Vec<T>,
     flipped: Vec<T>,
     r: usize,
+    /// The padded grid, `h x w`.
+    h: usize,
+    w: usize,
     /// `S`: the pixels with weight below 1 or saturated.
     s: Runs,
     /// `S` dilated by `r`: where `H^T e` is non-zero.
@@ -208,14 +224,8 @@ impl<T: Real> DirectRepredict<T> {
         tf: &Spectrum<T>,
     ) -> Option<Self> {
         let (h, w) = (fft.height(), fft.width());
-        let m = data.m.as_ref()?;
-        let mut mask: Vec<bool> = m.par_iter().map(|&v| v < T::one()).collect();
-        for &(k, _) in &data.saturated {
-            mask[k] = true;
-        }
+        let (s, d) = support(data, data.m.as_ref()?, h, w, r);
         let side = 2 * r + 1;
-        let s = Runs::of_mask(&mask, h, w);
-        let d = Runs::of_mask(&dilate(&mask, h, w, r), h, w);
         if !Self::worth_it(s.count() + d.count(), side * side, h * w) {
             return None;
         }
@@ -243,6 +253,8 @@ impl<T: Real> DirectRepredict<T> {
             taps: taps.to_vec(),
             flipped,
             r,
+            h,
+            w,
             s,
             d,
             g0,
@@ -252,17 +264,16 @@ impl<T: Real> DirectRepredict<T> {
     }
 
     /// `hx = H x` on `S` (elsewhere `hx` is left as it is).
-    pub(crate) fn predict(&self, x: &[T], w: usize, hx: &mut [T]) {
-        let h = x.len() / w;
-        gather(&self.taps, self.r, x, &self.s, h, w, hx);
+    pub(crate) fn predict(&self, x: &[T], hx: &mut [T]) {
+        gather(&self.taps, self.r, x, &self.s, self.h, self.w, hx);
     }
 
     /// `e = (1 - m) (hx - y)` on `S` and `H^T e`: the re-predicted data of
     /// the next x-step, for the weights `data.m` now (after the active set's
     /// update).
-    pub(crate) fn repredict(&mut self, data: &DataTerm<T>, hx: &[T], w: usize) {
+    pub(crate) fn repredict(&mut self, data: &DataTerm<T>, hx: &[T]) {
         let m = data.m.as_ref().expect("masked data");
-        let h = hx.len() / w;
+        let (h, w) = (self.h, self.w);
         let (y, e) = (&data.y, &mut self.e);
         e.par_chunks_mut(w)
             .zip(self.s.rows.par_iter())
@@ -296,8 +307,8 @@ impl<T: Real> DirectRepredict<T> {
         out: &mut [T],
     ) {
         let fft = fourier.fft();
-        let (h, w) = (fft.height(), fft.width());
-        let (g0, h2) = (self.g0.as_slice(), fourier.h2());
+        let w = fft.width();
+        let g0 = self.g0.as_slice();
         let mut spec = fft.scratch();
         fft.filter(
             |i, row| {
@@ -307,18 +318,7 @@ impl<T: Real> DirectRepredict<T> {
                     *v = c * *v + a;
                 }
             },
-            |j0, data| {
-                for (b, col) in data.chunks_exact_mut(h).enumerate() {
-                    let v = j0 + b;
-                    let base = v * h;
-                    for (k, d) in col.iter_mut().enumerate() {
-                        let i = base + k;
-                        let num: Complex<T> = g0[i] + *d;
-                        let den = h2[i] + reg.symbol(fourier.lap(k, v));
-                        *d = if den > T::zero() { num / den } else { num };
-                    }
-                }
-            },
+            |j0, data| fourier.divide_block(j0, data, T::one(), reg, |i, d| g0[i] + d),
             &mut spec,
             fourier.full(),
             out,
@@ -368,17 +368,10 @@ mod tests {
         }
         fn direct_repredict(&self, data: &DataTerm<f64>) -> Option<DirectRepredict<f64>> {
             let (h, w) = self.0.geometry().padded_shape();
+            let (op, r) = (self.0, self.0.taps_radius);
             self.1.then(|| {
-                let mut mask: Vec<bool> =
-                    data.m.as_ref().unwrap().iter().map(|&v| v < 1.0).collect();
-                for &(p, _) in &data.saturated {
-                    mask[p] = true;
-                }
-                let taps: Vec<f64> = self.0.taps.clone();
-                let r = ((taps.len() as f64).sqrt() as usize) / 2;
-                let s = Runs::of_mask(&mask, h, w);
-                let d = Runs::of_mask(&dilate(&mask, h, w, r), h, w);
-                DirectRepredict::build(data, &taps, r, self.0.fft(), &self.0.tf, s, d)
+                let (s, d) = support(data, data.m.as_ref().unwrap(), h, w, r);
+                DirectRepredict::build(data, &op.taps, r, op.fft(), &op.tf, s, d)
             })
         }
     }
@@ -451,13 +444,13 @@ mod tests {
         let d = Runs::of_mask(&dilate(&mask, h, w, 3), h, w);
         let mut dr = DirectRepredict::build(&data, &taps, 3, op.fft(), &op.tf, s, d);
         let mut direct = vec![f64::NAN; h * w];
-        dr.predict(&x, w, &mut direct);
+        dr.predict(&x, &mut direct);
         for p in (0..h * w).filter(|&p| mask[p]) {
             assert!((direct[p] - hx[p]).abs() < 1e-12, "H x at {p}");
         }
         // Activate some saturated pixels, as the solver does.
         assert!(data.update_active_set(&hx));
-        dr.repredict(&data, &direct, w);
+        dr.repredict(&data, &direct);
         let m = data.m.as_ref().unwrap();
         let e: Vec<f64> = (0..h * w)
             .map(|p| {

@@ -318,14 +318,14 @@ pub fn sparse_prior<T: Real>(
                 match &direct {
                     // H x on the incomplete pixels only: all that the
                     // re-prediction and the active set read.
-                    Some(d) => d.predict(x, pw, &mut hx),
+                    Some(d) => d.predict(x, &mut hx),
                     None => op.forward(x, &mut hx),
                 }
                 if data.update_active_set(&hx) && !hty.is_empty() {
                     data_rhs(op, data, &mut hty);
                 }
                 match &mut direct {
-                    Some(d) => d.repredict(data, &hx, pw),
+                    Some(d) => d.repredict(data, &hx),
                     None if repredict => data.repredict(&hx, &mut u),
                     None => {}
                 }

@@ -21,8 +21,8 @@
 //! Every size in the header is checked against [`Limits`] before any array
 //! memory is allocated, and the data length is checked against the shape.
 //!
-//! Hand-written rather than `npyz` or `ndarray-npy`, by measurement (issue
-//! 27, against npyz 0.9.1 with these limits checked from its header before
+//! Hand-written rather than `npyz` or `ndarray-npy`, by measurement
+//! (against npyz 0.9.1 with these limits checked from its header before
 //! the data): npyz did not panic on 20,000 mutants of `tests/data/*.npy`,
 //! but it reads a big-endian `>f8` file that this reader
 //! refuses with a message naming the fix (the `bad_*.npy` golden files),

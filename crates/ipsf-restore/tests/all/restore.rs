@@ -668,24 +668,6 @@ fn bm3d_reports_progress_to_the_end() {
     assert_eq!(seen.iter().map(|&(d, _)| d).max(), Some(total));
 }
 
-/// PSNR of the outer ring `b` px wide and of the interior.
-fn ring_psnr(x: &Plane, truth: &Plane, b: usize) -> (f64, f64) {
-    let (h, w) = x.dim();
-    let (mut se_ring, mut n_ring, mut se_in, mut n_in) = (0.0, 0usize, 0.0, 0usize);
-    for ((i, j), &v) in x.indexed_iter() {
-        let e = (v as f64 - truth[[i, j]] as f64).powi(2);
-        if i < b || j < b || i >= h - b || j >= w - b {
-            se_ring += e;
-            n_ring += 1;
-        } else {
-            se_in += e;
-            n_in += 1;
-        }
-    }
-    let p = |se: f64, n: usize| 10.0 * (n as f64 / se).log10();
-    (p(se_ring, n_ring), p(se_in, n_in))
-}
-
 /// Unknown boundaries (the default): on static captures whose content goes
 /// on beyond the frame (320 x 320, R 8 to 14 px, sigma 0.002 to 0.01), the
 /// default method's outer ring (ceil(R) px wide) is above the mirrored
@@ -711,24 +693,9 @@ fn ring_psnr(x: &Plane, truth: &Plane, b: usize) -> (f64, f64) {
 #[test]
 fn unknown_boundaries_keep_the_frame_edge() {
     use ipsf_restore::Deconvolver;
-    let cases = [
-        (8.0, 0.002, 0u64),
-        (10.0, 0.005, 1),
-        (12.0, 0.01, 2),
-        (14.0, 0.002, 3),
-    ];
-    let n = 320;
-    for (radius, sigma, seed) in cases {
-        let k = ipsf_kernel(radius);
-        let r = k.nrows() / 2;
-        let sharp = if seed % 2 == 0 {
-            smooth_texture(n + 2 * r, 100 + seed)
-        } else {
-            dead_leaves(n + 2 * r, 100 + seed)
-        };
-        let truth = crop(&sharp, r);
-        let y = add_noise(&convolve_valid(&sharp, &k), sigma, 200 + seed);
-        let k = kern(k);
+    for c in edge_captures() {
+        let (radius, sigma, r, y, truth) = (c.radius_px, c.sigma, c.r, &c.y, &c.truth);
+        let k = kern(c.kernel);
         let noise = Noise::Sigma(sigma);
         let run = |method: Method, boundary: Boundary| {
             let d = Deconvolver::<f32>::new(y.dim(), &k, boundary).unwrap();

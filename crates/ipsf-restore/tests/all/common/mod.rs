@@ -222,3 +222,65 @@ pub fn smooth_texture(n: usize, seed: u64) -> Plane {
         v as f32
     })
 }
+
+/// PSNR of the outer ring `b` px wide and of the interior, dB.
+pub fn ring_psnr(x: &Plane, truth: &Plane, b: usize) -> (f64, f64) {
+    let (h, w) = x.dim();
+    let (mut se_ring, mut n_ring, mut se_in, mut n_in) = (0.0, 0usize, 0.0, 0usize);
+    for ((i, j), &v) in x.indexed_iter() {
+        let e = (v as f64 - truth[[i, j]] as f64).powi(2);
+        if i < b || j < b || i >= h - b || j >= w - b {
+            se_ring += e;
+            n_ring += 1;
+        } else {
+            se_in += e;
+            n_in += 1;
+        }
+    }
+    let p = |se: f64, n: usize| 10.0 * (n as f64 / se).log10();
+    (p(se_ring, n_ring), p(se_in, n_in))
+}
+
+/// A static capture whose content goes on beyond the frame.
+pub struct EdgeCapture {
+    pub radius_px: f64,
+    pub sigma: f64,
+    /// The kernel (the static IPSF of `radius_px`) and its half side.
+    pub kernel: Kernel,
+    pub r: usize,
+    /// The blurred, noisy frame and the sharp scene under it.
+    pub y: Plane,
+    pub truth: Plane,
+}
+
+/// The 320 x 320 captures of the unknown-boundary edge test: R 8 to 14 px,
+/// sigma 0.002 to 0.01, smooth textures and dead leaves in turn.
+pub fn edge_captures() -> Vec<EdgeCapture> {
+    let n = 320;
+    [
+        (8.0, 0.002, 0u64),
+        (10.0, 0.005, 1),
+        (12.0, 0.01, 2),
+        (14.0, 0.002, 3),
+    ]
+    .into_iter()
+    .map(|(radius_px, sigma, seed)| {
+        let kernel = ipsf_kernel(radius_px);
+        let r = kernel.nrows() / 2;
+        let sharp = if seed % 2 == 0 {
+            smooth_texture(n + 2 * r, 100 + seed)
+        } else {
+            dead_leaves(n + 2 * r, 100 + seed)
+        };
+        let y = add_noise(&convolve_valid(&sharp, &kernel), sigma, 200 + seed);
+        EdgeCapture {
+            radius_px,
+            sigma,
+            kernel,
+            r,
+            y,
+            truth: crop(&sharp, r),
+        }
+    })
+    .collect()
+}
