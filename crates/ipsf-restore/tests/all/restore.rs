@@ -699,7 +699,7 @@ fn unknown_boundaries_keep_the_frame_edge() {
         let noise = Noise::Sigma(sigma);
         let run = |method: Method, boundary: Boundary| {
             let d = Deconvolver::<f32>::new(y.dim(), &k, boundary).unwrap();
-            ring_psnr(&d.run(&y, &method).unwrap(), &truth, r)
+            ring_psnr(&d.run(y, &method).unwrap(), truth, r)
         };
         let hl = Method::HyperLaplacian { noise };
         let wiener = Method::Wiener {
