@@ -164,6 +164,10 @@ fn clap_error(e: clap::Error) -> ExitCode {
     ExitCode::from(2)
 }
 
+/// Large buffers on transparent huge pages ([`ipsf::core::alloc`]).
+#[global_allocator]
+static ALLOC: ipsf::core::alloc::HugePages = ipsf::core::alloc::HugePages;
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,

@@ -15,6 +15,7 @@
 //! - Angles are degrees, counter-clockwise on screen: direction
 //!   `(cos a, -sin a)` in `(x, y)` array coordinates.
 
+pub mod alloc;
 pub mod cancel;
 pub mod demosaic;
 pub mod error;

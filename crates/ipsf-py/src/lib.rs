@@ -30,6 +30,10 @@ use std::time::Duration;
 
 use ipsf_core::cancel::CancelToken;
 
+/// Large buffers on transparent huge pages ([`ipsf_core::alloc`]).
+#[global_allocator]
+static ALLOC: ipsf_core::alloc::HugePages = ipsf_core::alloc::HugePages;
+
 use ipsf_core::{Error, Image, Limits, Plane};
 use ndarray::{Array3, ArrayViewD, Axis, Ix2};
 use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyReadonlyArrayDyn};

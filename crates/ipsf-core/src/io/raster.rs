@@ -12,6 +12,7 @@ use std::path::Path;
 
 use image::{DynamicImage, ExtendedColorType, ImageDecoder, ImageEncoder};
 use ndarray::Array2;
+use rayon::prelude::*;
 
 use crate::{Error, Image, Limits, Plane, Result};
 
@@ -38,18 +39,25 @@ pub(crate) fn check_pixels(path: &Path, width: u64, height: u64, limits: &Limits
 
 /// Splits interleaved samples (`stride` per pixel) into the first `keep`
 /// channel planes, converting each sample with `f`.
-fn deinterleave<T: Copy>(
+fn deinterleave<T: Copy + Sync>(
     data: &[T],
     width: usize,
     height: usize,
     stride: usize,
     keep: usize,
-    f: impl Fn(T) -> f32,
+    f: impl Fn(T) -> f32 + Sync,
 ) -> Vec<Plane> {
     debug_assert_eq!(data.len(), width * height * stride);
     (0..keep)
         .map(|c| {
-            let v: Vec<f32> = data[c..].iter().step_by(stride).map(|&s| f(s)).collect();
+            let mut v = vec![0f32; width * height];
+            v.par_chunks_mut(width)
+                .zip(data.par_chunks(width * stride))
+                .for_each(|(out, row)| {
+                    for (o, px) in out.iter_mut().zip(row.chunks_exact(stride)) {
+                        *o = f(px[c]);
+                    }
+                });
             Array2::from_shape_vec((height, width), v).expect("length matches the shape")
         })
         .collect()
@@ -241,18 +249,30 @@ fn quantise(x: f32, max: f64, clipped: &mut u64, nonfinite: &mut u64) -> f64 {
 }
 
 /// Interleaves and quantises the planes of `img` to `max` (255 or 65535).
-pub(crate) fn quantise_image<T>(img: &Image, max: f64, cast: impl Fn(f64) -> T) -> Quantised<T> {
+pub(crate) fn quantise_image<T: Copy + Default + Send>(
+    img: &Image,
+    max: f64,
+    cast: impl Fn(f64) -> T + Sync,
+) -> Quantised<T> {
     let (h, w) = img.dim();
     let planes = img.planes();
-    let mut samples = Vec::with_capacity(h * w * planes.len());
-    let (mut clipped, mut nonfinite) = (0, 0);
-    for y in 0..h {
-        for x in 0..w {
-            for p in planes {
-                samples.push(cast(quantise(p[[y, x]], max, &mut clipped, &mut nonfinite)));
+    let c = planes.len();
+    let mut samples = vec![T::default(); h * w * c];
+    // Row by row in parallel; each row returns its (clipped, non-finite) counts.
+    let (clipped, nonfinite) = samples
+        .par_chunks_mut(w * c)
+        .enumerate()
+        .map(|(y, out)| {
+            let (mut clipped, mut nonfinite) = (0, 0);
+            for (p, plane) in planes.iter().enumerate() {
+                let row = plane.row(y);
+                for (x, &v) in row.iter().enumerate() {
+                    out[x * c + p] = cast(quantise(v, max, &mut clipped, &mut nonfinite));
+                }
             }
-        }
-    }
+            (clipped, nonfinite)
+        })
+        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
     Quantised {
         samples,
         clipped,
@@ -264,14 +284,15 @@ pub(crate) fn quantise_image<T>(img: &Image, max: f64, cast: impl Fn(f64) -> T) 
 pub(crate) fn interleave_f32(img: &Image) -> Vec<f32> {
     let (h, w) = img.dim();
     let planes = img.planes();
-    let mut v = Vec::with_capacity(h * w * planes.len());
-    for y in 0..h {
-        for x in 0..w {
-            for p in planes {
-                v.push(p[[y, x]]);
+    let c = planes.len();
+    let mut v = vec![0f32; h * w * c];
+    v.par_chunks_mut(w * c).enumerate().for_each(|(y, out)| {
+        for (p, plane) in planes.iter().enumerate() {
+            for (x, &s) in plane.row(y).iter().enumerate() {
+                out[x * c + p] = s;
             }
         }
-    }
+    });
     v
 }
 
