@@ -10,6 +10,7 @@ use crate::boundary::{Boundary, Geometry};
 use crate::kernel::Kernel;
 use crate::nsr::Nsr;
 use crate::operator::{BlurOperator, DataTerm, FourierSolve, Reg, power};
+use crate::local::LocalWindows;
 use crate::repredict::DirectRepredict;
 
 /// One kernel on one padded grid (image shape, boundary, gap): the padding
@@ -27,6 +28,9 @@ pub struct Convolution<T: Real> {
     pub(crate) taps: Vec<T>,
     /// `r`, half the taps' side.
     pub(crate) taps_radius: usize,
+    /// The kernel, for its transfer function on the local grids of
+    /// [`crate::local`].
+    kernel: Array2<f64>,
 }
 
 impl<T: Real> Convolution<T> {
@@ -45,6 +49,7 @@ impl<T: Real> Convolution<T> {
             tf,
             taps,
             taps_radius: kernel.array().nrows() / 2,
+            kernel: kernel.array().clone(),
         }
     }
 
@@ -190,6 +195,14 @@ impl<T: Real> BlurOperator<T> for Convolution<T> {
 
     fn is_shift_invariant(&self) -> bool {
         true
+    }
+
+    fn local_windows(&self, data: &DataTerm<T>) -> Option<LocalWindows<T>> {
+        if data.is_weighted() {
+            return None;
+        }
+        let (h, w) = self.geom.padded_shape();
+        LocalWindows::new(data, self.kernel.view(), h, w)
     }
 
     fn direct_repredict(&self, data: &DataTerm<T>) -> Option<DirectRepredict<T>> {

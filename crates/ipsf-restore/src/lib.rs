@@ -73,6 +73,7 @@ pub mod convolution;
 mod deblur;
 mod deconv;
 mod kernel;
+pub mod local;
 mod method;
 pub mod noise;
 mod nsr;

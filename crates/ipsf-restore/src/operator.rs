@@ -61,6 +61,13 @@ pub trait BlurOperator<T: Real>: Sync {
         None
     }
 
+    /// The x-step's conjugate-gradient steps in windows around the
+    /// saturated pixels ([`crate::local`]), where the operator has them
+    /// (one kernel) and `data` has saturated pixels and no other weights.
+    fn local_windows(&self, _data: &DataTerm<T>) -> Option<crate::local::LocalWindows<T>> {
+        None
+    }
+
     /// `out = (|H|^2 + R)^-1 (H^T u + c g)` by the Fourier solve: the
     /// half-quadratic x-step with the data `u` (exact where
     /// [`BlurOperator::is_shift_invariant`]); `g_row(i, row)` writes row
@@ -238,6 +245,9 @@ pub struct DataTerm<T> {
     pub m: Option<Vec<T>>,
     /// Saturated pixels: padded index and the weight they have when active.
     pub saturated: Vec<(usize, T)>,
+    /// Whether per-pixel weights (other than 0 and 1 for unknown and
+    /// saturated pixels) were given.
+    weighted: bool,
 }
 
 impl<T: Real> DataTerm<T> {
@@ -285,7 +295,17 @@ impl<T: Real> DataTerm<T> {
             }
             _ => Vec::new(),
         };
-        DataTerm { y, m, saturated }
+        DataTerm {
+            y,
+            m,
+            saturated,
+            weighted: weights.is_some(),
+        }
+    }
+
+    /// Whether per-pixel weights were given.
+    pub fn is_weighted(&self) -> bool {
+        self.weighted
     }
 
     /// Whether every pixel is observed with weight 1 (no mask).

@@ -49,6 +49,10 @@ impl CgPolicy {
     /// One kernel with data weights or saturated pixels: five steps per
     /// x-step, so that only the weighted pixels constrain `x` (three gave
     /// noise weights +0.07 dB over one RMS sigma, five +0.09 to +0.21 dB).
+    /// With saturated pixels and no weights the steps run in windows
+    /// around the saturated pixels ([`crate::local`]), the frame's unknown
+    /// margin keeping the re-predicted solve as with
+    /// [`CgPolicy::REPREDICT`].
     pub const WEIGHTED: CgPolicy = CgPolicy {
         first_steps: 5,
         steps: 5,
@@ -221,8 +225,10 @@ fn data_rhs<T: Real>(op: &dyn BlurOperator<T>, data: &DataTerm<T>, out: &mut [T]
 ///   pixels re-predicted as `H x` (the alternation of earlier releases,
 ///   and the ADMM of Almeida and Figueiredo 2013 with its penalty equal to
 ///   the data weight), the later steps make only the observed pixels
-///   constrain `x`. Saturated pixels' active set is re-chosen after every
-///   x-step.
+///   constrain `x`; with one kernel, saturated pixels and no other
+///   weights, the steps run in windows around the saturated pixels
+///   ([`crate::local::LocalWindows`]). Saturated pixels' active set is
+///   re-chosen after every x-step.
 ///
 /// Differences are circular on the padded grid; `alpha = 1` is anisotropic
 /// total variation. `x` holds the start (the padded observation) and
@@ -242,11 +248,22 @@ pub fn sparse_prior<T: Real>(
     // Every pixel observed and one kernel: the Fourier solve is the exact
     // x-step; conjugate gradients wherever it is not.
     let exact = invariant && data.is_full();
-    let mut cg = (!exact).then(|| Cg::new(n));
+    // One kernel, masked data: the re-predicted observation.
+    let repredict = invariant && !data.is_full();
+    // One kernel with saturated pixels: the conjugate-gradient steps in
+    // windows around them, where the operator has them.
+    let any_steps = policy.first_steps > 0 || policy.steps > 0;
+    let local = if repredict && any_steps {
+        op.local_windows(data)
+    } else {
+        None
+    };
+    // Conjugate-gradient steps on the whole grid.
+    let cg_steps = !invariant || (any_steps && local.is_none());
+    let mut cg = (!exact && cg_steps).then(|| Cg::new(n));
     let zeros = || vec![T::zero(); n];
-    // H^T M y: the exact x-step's and the conjugate-gradient steps' data
-    // (not needed by the re-predicting solve alone).
-    let cg_steps = !invariant || policy.first_steps > 0 || policy.steps > 0;
+    // H^T M y: the exact x-step's and the whole grid's conjugate-gradient
+    // steps' data (not needed by the re-predicting solve alone).
     let mut hty = Vec::new();
     if exact || cg_steps {
         hty = zeros();
@@ -254,8 +271,6 @@ pub fn sparse_prior<T: Real>(
     }
     let s = data_scale(data, op);
     let (mut wx, mut wy, mut dtw, mut b) = (zeros(), zeros(), zeros(), zeros());
-    // One kernel, masked data: the re-predicted observation.
-    let repredict = invariant && !data.is_full();
     // Its data's incomplete part applied directly where that is cheaper
     // (one transform pair per x-step instead of five transforms).
     let mut direct = if repredict {
@@ -299,6 +314,9 @@ pub fn sparse_prior<T: Real>(
                     Some(d) => d.solve(op.fourier(), &g_row, kappa, reg, x),
                     None => op.solve_data(&u, &g_row, kappa, reg, x),
                 }
+            }
+            if let Some(l) = local.as_ref().filter(|_| steps > 0) {
+                l.correct(data, x, &wx, &wy, kappa, s, steps, policy.tolerance);
             }
             // (H^T M H + kappa D^T D) x = H^T M y + kappa D^T w: exactly,
             // or by conjugate-gradient steps from the x above.
