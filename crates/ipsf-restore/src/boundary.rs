@@ -352,6 +352,40 @@ pub(crate) fn pad_widths(kernel_radius: usize) -> (usize, usize) {
     ((2 * kernel_radius).max(1), (2 * kernel_radius).max(16))
 }
 
+/// The padding gap per axis that `solver` asks of [`Geometry::new`] (which
+/// pads at least the mirror and fade, `2 (reflect_px + fade_px)`), for a
+/// kernel of radius `kernel_radius` and the solver's reach `reach()`:
+///
+/// - [`Boundary::Periodic`]: none.
+/// - [`Boundary::Unknown`] with the sparse prior or the least-squares
+///   (Wiener) solve: the mirror and fade alone, a margin of `4 r` beyond
+///   each edge (`r` the kernel radius). The data term sees only the frame,
+///   whose observations see `r` beyond it, so no filter reach has to fit
+///   in the margin. Measured on the four 320 x 320 captures of the edge
+///   test (R 8 to 14, `examples/edge_ring`): margins per axis from `3 r`
+///   to `12 r` give rings and interiors equal to 0.01 dB (the previous
+///   margin, the reach plus the mirror and fade, was `10 r` at R 8);
+///   `2 r` loses 0.16 to 0.60 dB in the ring.
+/// - Otherwise: the reach plus the mirror and fade, so that the far side of
+///   the FFT wrap is out of the filter's reach (with `Unknown`,
+///   Richardson-Lucy's and BM3D's extension takes part in their steps).
+pub(crate) fn solver_gap(
+    boundary: Boundary,
+    kernel_radius: usize,
+    solver: &crate::method::Solver,
+    reach: impl FnOnce() -> usize,
+) -> usize {
+    use crate::method::Solver;
+    match boundary {
+        Boundary::Periodic => 0,
+        Boundary::Unknown if matches!(solver, Solver::Sparse(_) | Solver::Wiener(_)) => 0,
+        Boundary::Reflect | Boundary::Unknown => {
+            let (rp, fp) = pad_widths(kernel_radius);
+            reach() + rp + fp
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,7 +6,7 @@ use ipsf_core::fft::Real;
 use ipsf_core::{Error, Plane, Result};
 use ndarray::Array2;
 
-use crate::boundary::{Boundary, pad_widths};
+use crate::boundary::{Boundary, solver_gap};
 use crate::convolution::Convolution;
 use crate::kernel::Kernel;
 use crate::method::{Method, Solver};
@@ -54,7 +54,9 @@ pub struct RunOptions<'a> {
 /// Padding: with [`Boundary::Unknown`] and [`Boundary::Reflect`] each axis
 /// gets the mirror and fade of [`crate::boundary`] plus a gap as wide as
 /// the solver's reach ([`crate::reach::solver_reach`]), so the far side of
-/// the FFT wrap is out of the filter's reach; [`crate::deblur`] runs
+/// the FFT wrap is out of the filter's reach (with [`Boundary::Unknown`]
+/// the sparse prior and the least-squares solve pad the mirror and fade
+/// alone: [`crate::boundary::solver_gap`]); [`crate::deblur`] runs
 /// exactly this path, so both give the same image. [`Boundary::Periodic`]
 /// pads nothing. With [`Boundary::Unknown`] the padded pixels are unknowns
 /// of the solve ([`crate::operator`]); the Wiener filter then is the
@@ -123,13 +125,9 @@ impl<T: Real> Deconvolver<T> {
 
     /// The padding gap per axis that `solver` runs with.
     fn gap(&self, solver: &Solver) -> usize {
-        match self.boundary {
-            Boundary::Periodic => 0,
-            Boundary::Reflect | Boundary::Unknown => {
-                let (rp, fp) = pad_widths(self.kernel.radius());
-                self.reach(solver) + rp + fp
-            }
-        }
+        solver_gap(self.boundary, self.kernel.radius(), solver, || {
+            self.reach(solver)
+        })
     }
 
     /// The operator with at least `gap` padding (planned once per gap).

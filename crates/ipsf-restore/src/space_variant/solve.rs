@@ -9,7 +9,7 @@ use ndarray::s;
 
 use super::field::KernelField;
 use super::model::{AxisWindows, SpaceVariantBlur};
-use crate::boundary::{Boundary, pad_widths};
+use crate::boundary::{Boundary, solver_gap};
 use crate::deconv::{Deconvolver, RunOptions, check_weights, reg_of};
 use crate::method::{Method, Solver};
 use crate::operator::{BlurOperator, DataTerm};
@@ -70,13 +70,9 @@ impl<T: Real> SpaceVariantDeconvolver<T> {
     /// The padding gap (as [`crate::Deconvolver`] uses it) for `solver`
     /// fixed on the widest kernel.
     fn gap(&self, solver: &Solver) -> usize {
-        match self.boundary {
-            Boundary::Periodic => 0,
-            Boundary::Reflect | Boundary::Unknown => {
-                let (rp, fp) = pad_widths(self.field.radius());
-                solver_reach(self.field.widest(), solver) + rp + fp
-            }
-        }
+        solver_gap(self.boundary, self.field.radius(), solver, || {
+            solver_reach(self.field.widest(), solver)
+        })
     }
 
     /// Deconvolves one channel with `method`; `progress(done, total)` is
