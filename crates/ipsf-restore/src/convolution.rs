@@ -8,9 +8,9 @@ use ndarray::Array2;
 
 use crate::boundary::{Boundary, Geometry};
 use crate::kernel::Kernel;
+use crate::local::LocalWindows;
 use crate::nsr::Nsr;
 use crate::operator::{BlurOperator, DataTerm, FourierSolve, Reg, power};
-use crate::local::LocalWindows;
 use crate::repredict::DirectRepredict;
 
 /// One kernel on one padded grid (image shape, boundary, gap): the padding

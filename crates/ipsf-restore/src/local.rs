@@ -160,7 +160,12 @@ impl<T: Real> LocalWindows<T> {
     /// grid for `kernel` (odd, side `2 r + 1`); `None` without saturated
     /// pixels or where windows would not pay ([`MAX_WINDOWS`],
     /// [`MAX_AREA_SHARE`]).
-    pub(crate) fn new(data: &DataTerm<T>, kernel: ArrayView2<f64>, h: usize, w: usize) -> Option<Self> {
+    pub(crate) fn new(
+        data: &DataTerm<T>,
+        kernel: ArrayView2<f64>,
+        h: usize,
+        w: usize,
+    ) -> Option<Self> {
         let r = kernel.nrows() / 2;
         if data.saturated.is_empty() || data.m.is_none() || r == 0 {
             return None;
@@ -169,7 +174,12 @@ impl<T: Real> LocalWindows<T> {
         let boxes = cluster(&sat, h, w, r, WINDOW_PAD_RADII * r)?;
         let sizes: Vec<(usize, usize)> = boxes
             .iter()
-            .map(|b| (fast_size(b.i1 - b.i0 + 4 * r), fast_size(b.j1 - b.j0 + 4 * r)))
+            .map(|b| {
+                (
+                    fast_size(b.i1 - b.i0 + 4 * r),
+                    fast_size(b.j1 - b.j0 + 4 * r),
+                )
+            })
             .collect();
         let area: usize = sizes.iter().map(|&(a, b)| a * b).sum();
         if area as f64 > MAX_AREA_SHARE * (h * w) as f64 {
@@ -344,7 +354,10 @@ impl<T: Real> LocalWindows<T> {
             }
         };
         let dotl = |a: &[T], b: &[T]| -> f64 {
-            a.iter().zip(b).map(|(&u, &v)| u.to_f64() * v.to_f64()).sum()
+            a.iter()
+                .zip(b)
+                .map(|(&u, &v)| u.to_f64() * v.to_f64())
+                .sum()
         };
         let mut d = vec![T::zero(); n];
         let r0 = dotl(&res, &res).sqrt();
@@ -379,7 +392,9 @@ impl<T: Real> LocalWindows<T> {
             }
             let alpha = T::of64(rz / pq);
             d.iter_mut().zip(&p).for_each(|(dv, &pv)| *dv += alpha * pv);
-            res.iter_mut().zip(&q).for_each(|(rv, &qv)| *rv -= alpha * qv);
+            res.iter_mut()
+                .zip(&q)
+                .for_each(|(rv, &qv)| *rv -= alpha * qv);
             if dotl(&res, &res).sqrt() <= tolerance * r0 {
                 break;
             }
@@ -388,7 +403,9 @@ impl<T: Real> LocalWindows<T> {
             let rz_new = dotl(&res, &z);
             let beta = T::of64(rz_new / rz);
             rz = rz_new;
-            p.iter_mut().zip(&z).for_each(|(pv, &zv)| *pv = zv + beta * *pv);
+            p.iter_mut()
+                .zip(&z)
+                .for_each(|(pv, &zv)| *pv = zv + beta * *pv);
         }
         fft.recycle(spec);
         d
@@ -440,8 +457,7 @@ mod tests {
         let k = Kernel::new(&k / k.sum()).unwrap();
         let (fh, fw) = (200, 240);
         let op = Convolution::<f64>::new((fh, fw), &k, Boundary::Unknown, 0);
-        let plane =
-            Array2::from_shape_fn((fh, fw), |(i, j)| ((i * 13 + j * 7) % 11) as f32 / 11.0);
+        let plane = Array2::from_shape_fn((fh, fw), |(i, j)| ((i * 13 + j * 7) % 11) as f32 / 11.0);
         let sat = Array2::from_shape_fn((fh, fw), |(i, j)| {
             ((20..40).contains(&i) && (25..60).contains(&j))
                 || ((100..112).contains(&i) && (120..150).contains(&j))

@@ -302,7 +302,9 @@ fn check_finite_image(img: &Image, path: &Path) -> Result<()> {
     use rayon::prelude::*;
     for (c, p) in img.planes().iter().enumerate() {
         // The common case, every value finite, scanned in parallel.
-        if p.as_slice().is_some_and(|s| s.par_iter().all(|v| v.is_finite())) {
+        if p.as_slice()
+            .is_some_and(|s| s.par_iter().all(|v| v.is_finite()))
+        {
             continue;
         }
         if let Some(((y, x), v)) = p.indexed_iter().find(|(_, v)| !v.is_finite()) {
