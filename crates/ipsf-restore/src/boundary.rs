@@ -356,9 +356,9 @@ pub(crate) fn pad_widths(kernel_radius: usize) -> (usize, usize) {
 /// pads at least the mirror and fade, `2 (reflect_px + fade_px)`), for a
 /// kernel of radius `kernel_radius` and the solver's reach `reach()`:
 ///
-/// - [`Boundary::Periodic`]: none.
-/// - [`Boundary::Unknown`] with the sparse prior or the least-squares
-///   (Wiener) solve: the mirror and fade alone, a margin of `4 r` beyond
+/// - With [`Boundary::Periodic`], none.
+/// - With [`Boundary::Unknown`] and the sparse prior or the least-squares
+///   (Wiener) solve, the mirror and fade alone: a margin of `4 r` beyond
 ///   each edge (`r` the kernel radius). The data term sees only the frame,
 ///   whose observations see `r` beyond it, so no filter reach has to fit
 ///   in the margin. Measured on the four 320 x 320 captures of the edge
@@ -366,7 +366,7 @@ pub(crate) fn pad_widths(kernel_radius: usize) -> (usize, usize) {
 ///   to `12 r` give rings and interiors equal to 0.01 dB (the previous
 ///   margin, the reach plus the mirror and fade, was `10 r` at R 8);
 ///   `2 r` loses 0.16 to 0.60 dB in the ring.
-/// - Otherwise: the reach plus the mirror and fade, so that the far side of
+/// - Otherwise the reach plus the mirror and fade, so that the far side of
 ///   the FFT wrap is out of the filter's reach (with `Unknown`,
 ///   Richardson-Lucy's and BM3D's extension takes part in their steps).
 pub(crate) fn solver_gap(
