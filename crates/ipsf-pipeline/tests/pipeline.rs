@@ -266,7 +266,9 @@ fn telecentric_camera_gives_the_radius_image() {
 /// clips the capture. With its clipped pixels modelled as lower bounds
 /// (one-sided data, `RunOptions::saturated`) the default method does better
 /// in the 12 px ring around the clipped region than when they are treated
-/// as data: measured 18.00 against 17.84 dB (conjugate-gradient steps in windows around the clipped pixels; 17.98 on the whole grid). The goal, 3 dB better, is NOT
+/// as data: measured 18.00 against 17.84 dB (conjugate-gradient steps in
+/// windows around the clipped pixels; 17.98 with them on the whole grid).
+/// The goal, 3 dB better, is NOT
 /// met: both leave a bright halo 1-4 px outside the clipped region (the
 /// ring's first pixel shell is at 7.2 dB in both; the same capture without
 /// clipping gives 36.9 dB there), because the window is reconstructed at
