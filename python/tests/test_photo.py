@@ -178,6 +178,21 @@ def test_read_image_is_the_clis_decoding(cli, tmp_path, photo):
     np.testing.assert_allclose(ipsf.read_image(photo, "srgb"), srgb_decode(stored), atol=1e-6)
 
 
+def test_read_image_reads_dng_as_the_cli_does(cli, tmp_path, root):
+    # The wheel is built with DNG input (README, "Python"): a CFA mosaic and
+    # a LinearRaw file decode to the command line's linear camera RGB, read
+    # back through `ipsf deblur` with a 1 x 1 unit kernel and nsr 0.
+    np.save(tmp_path / "delta.npy", np.ones((1, 1)))
+    for name in ("rggb", "linear_raw"):
+        src = root / "crates" / "ipsf-core" / "tests" / "data" / "dng" / f"{name}.dng"
+        out = tmp_path / f"{name}.npy"
+        cli("deblur", src, "--kernel", tmp_path / "delta.npy", "--nsr", "0",
+            "--saturation", "none", "--no-clip", "--out", out)
+        got = ipsf.read_image(src)
+        assert got.dtype == np.float32 and got.ndim == 3 and got.shape[2] == 3, name
+        assert _max_diff(got, np.load(out)) <= 1e-6, name
+
+
 def test_read_image_matches_what_simulate_writes(cli, tmp_path, root):
     cli("simulate", root / "examples" / "static_uniform.toml", "--out", tmp_path, "--size", 48)
     png = ipsf.read_image(tmp_path / "observed.png")
