@@ -720,34 +720,46 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
     Ok(images)
 }
 
-/// The samples (lines x samples per line x components) the first frame
-/// header (SOF3, lossless, Huffman) of a JPEG stream declares; `None` when
-/// the stream has no such header before its scan.
+/// The most samples (lines x samples per line x components) any frame
+/// header (SOF3, lossless, Huffman) of a JPEG stream declares before its
+/// scan; `None` when the stream has no such header before its scan.
+///
+/// The markers are found as rawler's lossless-JPEG parser finds them,
+/// since it allocates the frame of the last header it reads: after the
+/// start of image, each next marker is the next `0xFF` followed by a byte
+/// other than `0x00` and `0xFF`, wherever it lies (bytes between segments
+/// are skipped); a frame header is read field by field (length, precision,
+/// lines, samples per line, components, 3 bytes per component), a Huffman
+/// table segment is passed over by its length, and any other marker by its
+/// two bytes alone. So a second frame header hidden after a table, in bytes
+/// a segment-length walk would jump over, is counted too (a 4 KB file found
+/// by the fuzzer declared a 1.9 GB frame that way).
 #[cfg(feature = "dng")]
 fn ljpeg_frame(s: &[u8]) -> Option<u64> {
     if s.get(..2)? != [0xFF, 0xD8] {
         return None;
     }
     let mut i = 2;
+    let mut most: Option<u64> = None;
     loop {
-        // Fill bytes before a marker.
-        while *s.get(i)? == 0xFF && *s.get(i + 1)? == 0xFF {
+        // The next marker: 0xFF then a byte that is neither 0x00 nor 0xFF.
+        while !(*s.get(i)? == 0xFF && !matches!(*s.get(i + 1)?, 0x00 | 0xFF)) {
             i += 1;
         }
-        if *s.get(i)? != 0xFF {
-            return None;
-        }
-        let marker = *s.get(i + 1)?;
-        let len = usize::from(u16::from_be_bytes([*s.get(i + 2)?, *s.get(i + 3)?]));
+        let marker = s[i + 1];
+        i += 2;
         match marker {
             0xC3 => {
-                let y = u64::from(u16::from_be_bytes([*s.get(i + 5)?, *s.get(i + 6)?]));
-                let x = u64::from(u16::from_be_bytes([*s.get(i + 7)?, *s.get(i + 8)?]));
-                let nf = u64::from(*s.get(i + 9)?);
-                return Some(y * x * nf);
+                let y = u64::from(u16::from_be_bytes([*s.get(i + 3)?, *s.get(i + 4)?]));
+                let x = u64::from(u16::from_be_bytes([*s.get(i + 5)?, *s.get(i + 6)?]));
+                let nf = *s.get(i + 7)?;
+                most = Some(most.unwrap_or(0).max(y * x * u64::from(nf)));
+                i += 8 + 3 * usize::from(nf);
             }
-            0xDA | 0xD9 => return None,
-            _ => i += 2 + len,
+            0xC4 => i += usize::from(u16::from_be_bytes([*s.get(i)?, *s.get(i + 1)?])),
+            0xDA => return most,
+            0xD9 => return None,
+            _ => {}
         }
     }
 }

@@ -247,6 +247,18 @@ fn one_line_format_error(e: &Error, name: &str) -> String {
     m
 }
 
+/// A lossless-JPEG strip whose first frame header fits its strip but which
+/// hides a second one, declaring 975 million samples, in the bytes after
+/// its Huffman table (found by the `dng` fuzz target: rawler's parser reads
+/// that header and asked for 1.9 GB) is refused before rawler runs.
+#[test]
+fn a_hidden_lossless_jpeg_frame_is_refused() {
+    let f = "bad_ljpeg_hidden_frame.dng";
+    let e = read_image(data(f), &Limits::default()).unwrap_err();
+    let m = one_line_format_error(&e, &data(f).display().to_string());
+    assert!(m.contains("declares") && m.contains("samples"), "{m}");
+}
+
 #[test]
 fn unsupported_filter_arrays_and_layouts_are_refused() {
     for (f, needle) in [
