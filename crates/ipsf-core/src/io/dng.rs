@@ -743,7 +743,7 @@ fn ljpeg_frame(s: &[u8]) -> Option<u64> {
     let mut most: Option<u64> = None;
     loop {
         // The next marker: 0xFF then a byte that is neither 0x00 nor 0xFF.
-        while !(*s.get(i)? == 0xFF && !matches!(*s.get(i + 1)?, 0x00 | 0xFF)) {
+        while *s.get(i)? != 0xFF || matches!(*s.get(i + 1)?, 0x00 | 0xFF) {
             i += 1;
         }
         let marker = s[i + 1];
