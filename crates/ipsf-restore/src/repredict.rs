@@ -66,10 +66,13 @@ impl Runs {
 }
 
 /// `mask` dilated by `r` px along both axes (a `(2r+1)^2` square),
-/// circularly on the `h x w` grid.
+/// circularly on the `h x w` grid: along each row by a running count over
+/// the window, then down the columns by per-column running counts carried
+/// from row to row (rows in parallel blocks, each starting its own counts),
+/// so that every pass reads memory in order.
 fn dilate(mask: &[bool], h: usize, w: usize, r: usize) -> Vec<bool> {
-    // One axis: `out[k]` is set where any of `src[k - r ..= k + r]` is
-    // (circular), by a running count over the window.
+    // Along one row: `out[k]` is set where any of `src[k - r ..= k + r]`
+    // is (circular).
     let along = |src: &[bool], out: &mut [bool]| {
         let len = src.len();
         if 2 * r + 1 >= len {
@@ -90,21 +93,41 @@ fn dilate(mask: &[bool], h: usize, w: usize, r: usize) -> Vec<bool> {
     rows.par_chunks_mut(w)
         .zip(mask.par_chunks(w))
         .for_each(|(out, src)| along(src, out));
-    let cols: Vec<Vec<bool>> = (0..w)
-        .into_par_iter()
-        .map(|j| {
-            let src: Vec<bool> = (0..h).map(|i| rows[i * w + j]).collect();
-            let mut out = vec![false; h];
-            along(&src, &mut out);
-            out
-        })
-        .collect();
     let mut both = vec![false; h * w];
-    both.par_chunks_mut(w).enumerate().for_each(|(i, row)| {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = cols[j][i];
+    if 2 * r + 1 >= h {
+        // Every row's window covers the whole column.
+        let mut any = vec![false; w];
+        for row in rows.chunks(w) {
+            any.iter_mut().zip(row).for_each(|(a, &v)| *a |= v);
         }
-    });
+        both.par_chunks_mut(w)
+            .for_each(|row| row.copy_from_slice(&any));
+        return both;
+    }
+    let row = |i: usize| &rows[i * w..(i + 1) * w];
+    const BLOCK_ROWS: usize = 64;
+    both.par_chunks_mut(BLOCK_ROWS * w)
+        .enumerate()
+        .for_each(|(b, out)| {
+            let i0 = b * BLOCK_ROWS;
+            // Counts of set pixels per column over rows i0 - r ..= i0 + r.
+            let mut count = vec![0u32; w];
+            for t in 0..=2 * r {
+                let src = row((i0 + t + h - r) % h);
+                count
+                    .iter_mut()
+                    .zip(src)
+                    .for_each(|(c, &v)| *c += u32::from(v));
+            }
+            for (k, orow) in out.chunks_mut(w).enumerate() {
+                let i = i0 + k;
+                orow.iter_mut().zip(&count).for_each(|(o, &c)| *o = c > 0);
+                let (leave, enter) = (row((i + h - r) % h), row((i + r + 1) % h));
+                for ((c, &a), &e) in count.iter_mut().zip(leave).zip(enter) {
+                    *c = *c - u32::from(a) + u32::from(e);
+                }
+            }
+        });
     both
 }
 
@@ -414,6 +437,29 @@ mod tests {
             .map(|(p, q)| (p - q).abs())
             .fold(0.0, f64::max);
         assert!(err < 1e-9, "direct and transform paths differ by {err}");
+    }
+
+    /// The dilation equals the brute-force square dilation (circular), for
+    /// radii below and above the grid's sides and on a grid taller than
+    /// one block of rows.
+    #[test]
+    fn dilation_is_the_circular_square_dilation() {
+        for &(h, w, r) in &[(150, 37, 3), (7, 40, 5), (130, 9, 6), (70, 70, 0)] {
+            let mask: Vec<bool> = (0..h * w).map(|p| (p * 7919) % 211 == 0).collect();
+            let got = dilate(&mask, h, w, r);
+            for i in 0..h {
+                for j in 0..w {
+                    let want = (0..=2 * r).any(|a| {
+                        (0..=2 * r).any(|b| {
+                            let (y, x) =
+                                ((i + a + h * (r + 1) - r) % h, (j + b + w * (r + 1) - r) % w);
+                            mask[y * w + x]
+                        })
+                    });
+                    assert_eq!(got[i * w + j], want, "{h} x {w}, r {r}, at ({i}, {j})");
+                }
+            }
+        }
     }
 
     /// The direct path against the transforms: `H x` on `S`, `H^T e`, and
