@@ -28,9 +28,8 @@ pub struct Convolution<T: Real> {
     pub(crate) taps: Vec<T>,
     /// `r`, half the taps' side.
     pub(crate) taps_radius: usize,
-    /// The kernel, for its transfer function on the local grids of
-    /// [`crate::local`].
-    kernel: Array2<f64>,
+    /// The kernel, for the local grids of [`crate::local`].
+    kernel: Kernel,
 }
 
 impl<T: Real> Convolution<T> {
@@ -49,7 +48,7 @@ impl<T: Real> Convolution<T> {
             tf,
             taps,
             taps_radius: kernel.array().nrows() / 2,
-            kernel: kernel.array().clone(),
+            kernel: kernel.clone(),
         }
     }
 
@@ -202,7 +201,7 @@ impl<T: Real> BlurOperator<T> for Convolution<T> {
             return None;
         }
         let (h, w) = self.geom.padded_shape();
-        LocalWindows::new(data, self.kernel.view(), h, w)
+        LocalWindows::new(data, &self.kernel, h, w)
     }
 
     fn direct_repredict(&self, data: &DataTerm<T>) -> Option<DirectRepredict<T>> {

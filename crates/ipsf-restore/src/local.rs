@@ -28,11 +28,13 @@
 //! exactly. The windows do not overlap; each one's correction is computed
 //! from the same `x` and then added.
 
-use ipsf_core::fft::{Crop, Fft2, Real, Spectrum, fast_size, transfer_function};
-use ndarray::ArrayView2;
+use ipsf_core::fft::{Real, fast_size};
 use rayon::prelude::*;
 
-use crate::operator::{DataTerm, FourierSolve, Reg, power};
+use crate::boundary::Boundary;
+use crate::convolution::Convolution;
+use crate::kernel::Kernel;
+use crate::operator::{BlurOperator, DataTerm, Reg};
 
 /// Side of the coarse cells in which saturated pixels are clustered (px).
 const CELL_PX: usize = 32;
@@ -58,10 +60,9 @@ struct Window<T: Real> {
     i1: usize,
     j0: usize,
     j1: usize,
-    /// The local grid's plan and `|H|^2` on it.
-    fourier: FourierSolve<T>,
-    /// The kernel's transfer function on the local grid.
-    tf: Spectrum<T>,
+    /// The kernel on the local grid, circular (plan, transfer function,
+    /// Fourier solve).
+    op: Convolution<T>,
 }
 
 /// The windows around the saturated pixels of one data term on one padded
@@ -160,13 +161,8 @@ impl<T: Real> LocalWindows<T> {
     /// grid for `kernel` (odd, side `2 r + 1`); `None` without saturated
     /// pixels or where windows would not pay ([`MAX_WINDOWS`],
     /// [`MAX_AREA_SHARE`]).
-    pub(crate) fn new(
-        data: &DataTerm<T>,
-        kernel: ArrayView2<f64>,
-        h: usize,
-        w: usize,
-    ) -> Option<Self> {
-        let r = kernel.nrows() / 2;
+    pub(crate) fn new(data: &DataTerm<T>, kernel: &Kernel, h: usize, w: usize) -> Option<Self> {
+        let r = kernel.array().nrows() / 2;
         if data.saturated.is_empty() || data.m.is_none() || r == 0 {
             return None;
         }
@@ -188,17 +184,12 @@ impl<T: Real> LocalWindows<T> {
         let windows = boxes
             .par_iter()
             .zip(sizes.par_iter())
-            .map(|(b, &(lh, lw))| {
-                let fft = Fft2::new(lh, lw);
-                let tf = transfer_function(&fft, kernel);
-                Window {
-                    i0: b.i0,
-                    i1: b.i1,
-                    j0: b.j0,
-                    j1: b.j1,
-                    fourier: FourierSolve::new(fft, power(&tf)),
-                    tf,
-                }
+            .map(|(b, &(lh, lw))| Window {
+                i0: b.i0,
+                i1: b.i1,
+                j0: b.j0,
+                j1: b.j1,
+                op: Convolution::new((lh, lw), kernel, Boundary::Periodic, 0),
             })
             .collect();
         Some(LocalWindows { windows, r, h, w })
@@ -239,7 +230,7 @@ impl<T: Real> LocalWindows<T> {
             .map(|win| self.window_correction(win, data, m, xs, wx, wy, c, s, steps, tolerance))
             .collect();
         for (win, d) in self.windows.iter().zip(deltas) {
-            let lw = win.fourier.fft().width();
+            let lw = win.op.fft().width();
             let (oi, oj) = (win.i0 - 2 * self.r, win.j0 - 2 * self.r);
             for i in win.i0..win.i1 {
                 let row = &d[(i - oi) * lw..(i - oi + 1) * lw];
@@ -267,8 +258,7 @@ impl<T: Real> LocalWindows<T> {
         tolerance: f64,
     ) -> Vec<T> {
         let (r, w) = (self.r, self.w);
-        let fft = win.fourier.fft();
-        let (lh, lw) = (fft.height(), fft.width());
+        let (lh, lw) = win.op.geometry().padded_shape();
         let n = lh * lw;
         let (oi, oj) = (win.i0 - 2 * r, win.j0 - 2 * r);
         // Local (a, b) -> padded index, where the local grid lies on it.
@@ -294,26 +284,13 @@ impl<T: Real> LocalWindows<T> {
                 }
             })
             .collect();
-        let mut spec = fft.scratch();
         // out = H v (or H^T v) on the local grid, circularly.
-        let mut blur = |v: &[T], out: &mut [T], adjoint: bool| {
-            fft.filter(
-                |q, row| row.copy_from_slice(&v[q * lw..(q + 1) * lw]),
-                |j0, blk| {
-                    let hb = &win.tf.as_slice()[j0 * lh..j0 * lh + blk.len()];
-                    for (d, &k) in blk.iter_mut().zip(hb) {
-                        *d *= if adjoint { k.conj() } else { k };
-                    }
-                },
-                &mut spec,
-                Crop {
-                    row0: 0,
-                    col0: 0,
-                    width: lw,
-                },
-                out,
-                |v| v,
-            );
+        let blur = |v: &[T], out: &mut [T], adjoint: bool| {
+            if adjoint {
+                win.op.adjoint(v, out)
+            } else {
+                win.op.forward(v, out)
+            }
         };
         // The residual on W: H^T M (y - H x) + c (D^T w - D^T D x).
         let xl: Vec<T> = (0..n)
@@ -365,7 +342,7 @@ impl<T: Real> LocalWindows<T> {
             return d;
         }
         let mut z = vec![T::zero(); n];
-        win.fourier.solve(&res, s, reg, &mut z);
+        win.op.fourier().solve(&res, s, reg, &mut z);
         restrict(&mut z);
         let mut p = z.clone();
         let mut rz = dotl(&res, &z);
@@ -398,7 +375,7 @@ impl<T: Real> LocalWindows<T> {
             if dotl(&res, &res).sqrt() <= tolerance * r0 {
                 break;
             }
-            win.fourier.solve(&res, s, reg, &mut z);
+            win.op.fourier().solve(&res, s, reg, &mut z);
             restrict(&mut z);
             let rz_new = dotl(&res, &z);
             let beta = T::of64(rz_new / rz);
@@ -407,7 +384,6 @@ impl<T: Real> LocalWindows<T> {
                 .zip(&z)
                 .for_each(|(pv, &zv)| *pv = zv + beta * *pv);
         }
-        fft.recycle(spec);
         d
     }
 }
