@@ -444,12 +444,16 @@ impl<T: Real> Fft2<T> {
     /// Inverse row pass: gathers rows of the column-major `spec` (already
     /// inverse transformed along columns) and writes the cropped, normalised
     /// real rows through `map`.
-    fn rows_inverse<O: Send>(
+    ///
+    /// `map` is a type parameter, not a trait object: it runs once per
+    /// output value, and a dynamic call there cost about a third of a small
+    /// transform's inverse pass.
+    fn rows_inverse<O: Send, M: Fn(T) -> O + Sync>(
         &self,
         spec: &Spectrum<T>,
         crop: Crop,
         out: &mut [O],
-        map: &(dyn Fn(T) -> O + Sync),
+        map: &M,
     ) {
         let Crop { row0, col0, width } = crop;
         assert!(
