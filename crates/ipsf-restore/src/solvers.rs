@@ -59,20 +59,38 @@ impl CgPolicy {
         tolerance: 1e-3,
     };
 
-    /// A kernel field: at most ten steps per x-step.
+    /// A kernel field: the first x-step (the most regularised, from the
+    /// capture) to the tolerance, at most forty steps; each later one,
+    /// warm-started from the previous `x`, three. Against ten steps in
+    /// every x-step, on three simulated captures (a thin-lens camera sweep
+    /// at 1024^2 and 512^2, mu up to 1.0 and 1.7; a moving-objects scene
+    /// with known motion): -0.03 to +0.17 dB at 0.5 to 0.85x the time.
     pub const FIELD: CgPolicy = CgPolicy {
-        first_steps: 10,
+        first_steps: 40,
+        steps: 3,
+        tolerance: 1e-3,
+    };
+
+    /// A kernel field with data weights or saturated pixels: as
+    /// [`CgPolicy::FIELD`], ten steps in each later x-step, which re-chooses
+    /// the saturated pixels' active set (with three, the lifted window of
+    /// `saturated_pixels_are_lower_bounds_with_a_field` reaches a mean of
+    /// 0.95 instead of 1.00).
+    pub const FIELD_WEIGHTED: CgPolicy = CgPolicy {
+        first_steps: 40,
         steps: 10,
         tolerance: 1e-3,
     };
 
     /// The policy for an operator that is (or is not) shift-invariant, with
     /// or without data weights or saturated pixels: [`CgPolicy::REPREDICT`],
-    /// [`CgPolicy::WEIGHTED`] or [`CgPolicy::FIELD`]. One rule for both
+    /// [`CgPolicy::WEIGHTED`], [`CgPolicy::FIELD`] or
+    /// [`CgPolicy::FIELD_WEIGHTED`]. One rule for both
     /// deconvolvers, so that a field of identical kernels runs as one kernel.
     pub fn for_operator(shift_invariant: bool, weighted: bool) -> CgPolicy {
         match (shift_invariant, weighted) {
-            (false, _) => CgPolicy::FIELD,
+            (false, false) => CgPolicy::FIELD,
+            (false, true) => CgPolicy::FIELD_WEIGHTED,
             (true, false) => CgPolicy::REPREDICT,
             (true, true) => CgPolicy::WEIGHTED,
         }
