@@ -4,6 +4,7 @@
 
 use ipsf_core::fft::Real;
 use rayon::prelude::*;
+use std::sync::OnceLock;
 
 /// Parameters of [`crate::Deconvolver::sparse_prior`].
 #[derive(Clone, Debug, PartialEq)]
@@ -82,8 +83,13 @@ pub struct Shrink {
     p: f64,
     t: f64,
     tau: f64,
-    /// `p == 2/3` (to rounding): the quartic form of the root condition.
+    /// `p == 2/3` (to rounding): the root comes from the scaled quartic and
+    /// [`quartic_roots`].
     hyper_laplacian: bool,
+    /// `t^(-3/4)`: `z = |v| t^(-3/4)` is the scaled quartic's coefficient.
+    inv_scale: f64,
+    /// `t^(1/4)`: the root `u` of the quartic in `|v|` is `t^(1/4) U(z)`.
+    root_scale: f64,
 }
 
 /// Most Newton iterations on the quartic of the `p = 2/3` case; they stop
@@ -93,6 +99,49 @@ const QUARTIC_ITERATIONS: usize = 8;
 
 /// Newton iterations for the root (quadratic convergence from `x = |v|`).
 const SHRINK_ITERATIONS: usize = 5;
+
+/// `z` at the threshold of the scaled quartic `U^4 - z U + 2/3` (the `p = 2/3`
+/// threshold `tau = 2 (2 t / 3)^(3/4)` times `t^(-3/4)`).
+fn quartic_threshold_z() -> f64 {
+    2.0 * (2.0f64 / 3.0).powf(0.75)
+}
+
+/// Spacing in `z` of [`quartic_roots`]: linear interpolation between its
+/// points starts Newton's method within about `1e-5` of the root, so one or
+/// two steps reach the stopping rule (from `cbrt(z)`, three to five).
+const QUARTIC_TABLE_STEP: f64 = 1.0 / 32.0;
+
+/// Points of [`quartic_roots`]: `z` from the threshold to 64 above it (larger
+/// `z` starts from `cbrt(z)`, within `1e-3` of the root there).
+const QUARTIC_TABLE_LEN: usize = 2049;
+
+/// `U(z)`, the largest root of `U^4 - z U + 2/3 = 0`, at `z = z_tau + k h`
+/// (`z_tau` = [`quartic_threshold_z`], `h` = [`QUARTIC_TABLE_STEP`]): one
+/// table for every `t`, since with `u = t^(1/4) U` and `z = |v| t^(-3/4)` the
+/// quartic `u^4 - |v| u + 2 t / 3` of any `t` is this one. Solved once by
+/// Newton's method from `cbrt(z)` to rounding. Above the threshold `4 U^3 > z`
+/// (the two positive roots meet at `z = 4 (2/9)^(3/4) = 1.29`, below it), so
+/// `U` is smooth on the table.
+fn quartic_roots() -> &'static [f64] {
+    static TABLE: OnceLock<Vec<f64>> = OnceLock::new();
+    TABLE.get_or_init(|| {
+        let z_tau = quartic_threshold_z();
+        (0..QUARTIC_TABLE_LEN)
+            .map(|k| {
+                let z = z_tau + k as f64 * QUARTIC_TABLE_STEP;
+                let mut u = z.cbrt();
+                for _ in 0..64 {
+                    let step = (u.powi(4) - z * u + 2.0 / 3.0) / (4.0 * u.powi(3) - z);
+                    u -= step;
+                    if step.abs() <= 1e-15 * u {
+                        break;
+                    }
+                }
+                u
+            })
+            .collect()
+    })
+}
 
 impl Shrink {
     /// The shrinkage for exponent `p` and step `t`.
@@ -110,11 +159,17 @@ impl Shrink {
             let q = 2.0 * t * (1.0 - p);
             q.powf(1.0 / (2.0 - p)) + t * p * q.powf((p - 1.0) / (2.0 - p))
         };
+        let hyper_laplacian = (p - 2.0 / 3.0).abs() < 1e-12;
+        if hyper_laplacian {
+            quartic_roots();
+        }
         Shrink {
             p,
             t,
             tau,
-            hyper_laplacian: (p - 2.0 / 3.0).abs() < 1e-12,
+            hyper_laplacian,
+            inv_scale: t.powf(-0.75),
+            root_scale: t.powf(0.25),
         }
     }
 
@@ -136,15 +191,25 @@ impl Shrink {
         let tp = self.t * self.p;
         if self.hyper_laplacian {
             // p = 2/3: with x = u^3 the root condition is the quartic
-            // g(u) = u^4 - |v| u + t p = 0 (Krishnan and Fergus 2009's
-            // analytic case). Newton from u = |v|^(1/3), where g = t p > 0 and
-            // g is convex, falls monotonically to the largest root; one cube
-            // root per value instead of one per iteration.
-            let mut u = a.cbrt();
+            // u^4 - |v| u + t p = 0 (Krishnan and Fergus 2009's analytic
+            // case), and with u = t^(1/4) U, z = |v| t^(-3/4) the quartic
+            // g(U) = U^4 - z U + 2/3 of every t. Newton from the table's
+            // interpolated root (from cbrt(z) beyond it); g is convex and
+            // 4 U^3 > z above the threshold, so the iterates converge to the
+            // largest root.
+            let z = a * self.inv_scale;
+            let table = quartic_roots();
+            let pos = ((z - quartic_threshold_z()) / QUARTIC_TABLE_STEP).max(0.0);
+            let k = pos as usize;
+            let mut u = if k + 1 < table.len() {
+                table[k] + (pos - k as f64) * (table[k + 1] - table[k])
+            } else {
+                z.cbrt()
+            };
             for _ in 0..QUARTIC_ITERATIONS {
                 let u3 = u * u * u;
-                let g = u3 * u - a * u + tp;
-                let dg = 4.0 * u3 - a;
+                let g = u3 * u - z * u + 2.0 / 3.0;
+                let dg = 4.0 * u3 - z;
                 if dg <= 0.0 {
                     break;
                 }
@@ -152,11 +217,12 @@ impl Shrink {
                 u -= step;
                 // Quadratic convergence: after a step this small the error
                 // left is far below f64 rounding of the result.
-                if step <= 1e-7 * u {
+                if step.abs() <= 1e-7 * u {
                     break;
                 }
             }
-            return v.signum() * u * u * u;
+            let x = u * self.root_scale;
+            return v.signum() * x * x * x;
         }
         // Newton on phi(x) = x - |v| + t p x^(p-1) from x = |v|: phi is convex
         // and positive there, so the iterates fall monotonically to the
