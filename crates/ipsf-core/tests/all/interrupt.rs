@@ -1,7 +1,9 @@
 //! An interrupt handler's view of atomic writes: it can delete the
 //! temporary file of a write in progress, after which the write fails and the
-//! destination keeps its old contents. Its own test binary, because
-//! `remove_pending_temporaries` acts on every write of the process.
+//! destination keeps its old contents. `remove_pending_temporaries` acts on
+//! every write of the process, and the other tests of this binary write files
+//! in parallel, so the test runs in a child process of its own (this binary,
+//! re-run with only this test).
 
 use std::io::Write;
 
@@ -15,8 +17,26 @@ fn hidden_tmp_files(dir: &std::path::Path) -> Vec<String> {
         .collect()
 }
 
+/// Set in the child process that runs the test alone.
+const CHILD: &str = "IPSF_INTERRUPT_TEST_CHILD";
+
 #[test]
 fn interrupt_removes_the_temporary_file_and_keeps_the_destination() {
+    if std::env::var_os(CHILD).is_none() {
+        let name = "interrupt::interrupt_removes_the_temporary_file_and_keeps_the_destination";
+        let out = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([name, "--exact", "--test-threads=1", "--nocapture"])
+            .env(CHILD, "1")
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success() && text.contains("1 passed"),
+            "the child process: {text}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let dest = dir.path().join("out.bin");
     std::fs::write(&dest, b"old").unwrap();
