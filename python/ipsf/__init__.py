@@ -467,6 +467,8 @@ def deblur(
     motion_aware: bool = False,
     return_report: bool = False,
     clip: bool = True,
+    full_well: Optional[float] = None,
+    read_noise: Optional[float] = None,
 ):
     """Deblurs a photograph (``ipsf deblur``): the same pipeline, the same numbers.
 
@@ -501,7 +503,10 @@ def deblur(
     kernel, not a kernel field); ``nsr`` alone selects Wiener with that constant
     noise-to-signal ratio; ``noise_sigma`` is the noise standard deviation on
     the linear [0, 1] scale (fitted per channel, Poisson-Gaussian, when
-    neither is given); ``iterations`` is Richardson-Lucy's count (default
+    neither is given; a Bayer DNG's at its photosites); ``full_well``
+    (electrons) with ``read_noise`` (raw [0, 1] scale, before white balance)
+    give the sensor's noise instead of fitting it (``--full-well``,
+    ``--read-noise``); ``iterations`` is Richardson-Lucy's count (default
     30); ``boundary`` is ``"unknown"`` (the scene goes on beyond the frame:
     those pixels are unknowns of the solve; the default, except for Wiener,
     whose closed form runs on ``"reflect"``), ``"reflect"`` (mirror and fade,
@@ -559,7 +564,8 @@ def deblur(
         _text("boundary", boundary), bool(noise_weights),
         _numbers("velocity_px_per_s", velocity_px_per_s, 2), _real("exposure_s", exposure_s),
         _motion_map("mu_map", mu_map), _motion_map("angle_map", angle_map),
-        _numbers("velocity_mm_per_s", velocity_mm_per_s, 3), bool(clip))
+        _numbers("velocity_mm_per_s", velocity_mm_per_s, 3), bool(clip),
+        _real("full_well", full_well), _real("read_noise", read_noise))
     _warn_lines(lines)
     if isinstance(img, np.ndarray) and img.dtype.itemsize == 8:
         out = out.astype(np.float64)
@@ -627,7 +633,11 @@ def fit_noise(image: Any) -> dict:
     """Fits the Poisson-Gaussian noise model var(y) = a y + b (Foi et al. 2008)
     to each channel of an image of linear values (an array or a path),
     exactly as :func:`deblur` fits it when the noise is not given (values at
-    or above 1 are saturated and left out).
+    or above 1 are saturated and left out). A Bayer DNG given by its path is
+    fitted at its photosites: ``full_well_e`` and ``read_noise`` are then its
+    channel's photosites' (the sensor's full well over the white-balance
+    gain, its read noise times the gain), while ``a``, ``b``, ``rms_sigma``
+    and ``sigma_range`` are the demosaiced channel's curve.
 
     Returns a dict of lists, one entry per channel: ``a`` (1 / full well),
     ``b`` (read noise squared), ``full_well_e`` (electrons; ``inf`` without

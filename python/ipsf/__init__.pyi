@@ -67,6 +67,8 @@ def deblur(
     motion_aware: bool = False,
     return_report: Literal[False] = False,
     clip: bool = True,
+    full_well: Optional[float] = None,
+    read_noise: Optional[float] = None,
 ) -> np.ndarray: ...
 @overload
 def deblur(
@@ -97,6 +99,8 @@ def deblur(
     motion_aware: bool = False,
     return_report: Literal[True],
     clip: bool = True,
+    full_well: Optional[float] = None,
+    read_noise: Optional[float] = None,
 ) -> Tuple[np.ndarray, dict[str, Any]]: ...
 def read_image(path: PathLike, transfer: str = "linear") -> npt.NDArray[np.float32]: ...
 def write_image(path: PathLike, array: ArrayLike, transfer: str = "linear") -> None: ...

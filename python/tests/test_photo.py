@@ -193,6 +193,29 @@ def test_read_image_reads_dng_as_the_cli_does(cli, tmp_path, root):
         assert _max_diff(got, np.load(out)) <= 1e-6, name
 
 
+def test_sensor_noise_of_a_dng_as_the_cli_gives_it(cli, tmp_path, root):
+    # full_well / read_noise (README, "Deblurring", step 4): the sensor's
+    # noise on the raw scale, carried through the DNG's white balance: each
+    # channel reports full well / gain and read noise x gain, as
+    # --full-well / --read-noise do, with the same image.
+    src = root / "crates" / "ipsf-core" / "tests" / "data" / "dng" / "rggb.dng"
+    out, report = _cli_deblur(cli, tmp_path, src, "--radius", "2",
+                              "--full-well", "2000", "--read-noise", "0.003")
+    got, rep = ipsf.deblur(src, radius=2, full_well=2000, read_noise=0.003,
+                           return_report=True)
+    assert _max_diff(got, np.load(out)) <= 1e-6
+    assert rep["noise"] == report["noise"]
+    for n in rep["noise"]:
+        assert n["estimated"] is False
+        gain = 2000 / n["full_well_e"]
+        assert gain >= 1 - 1e-6
+        assert n["read_noise"] == pytest.approx(0.003 * gain, rel=1e-6)
+    with pytest.raises(ValueError, match="full_well: needs read_noise too"):
+        ipsf.deblur(src, radius=2, full_well=2000)
+    with pytest.raises(ValueError, match="does not apply with noise_sigma"):
+        ipsf.deblur(src, radius=2, full_well=2000, read_noise=0.0, noise_sigma=0.01)
+
+
 def test_read_image_matches_what_simulate_writes(cli, tmp_path, root):
     cli("simulate", root / "examples" / "static_uniform.toml", "--out", tmp_path, "--size", 48)
     png = ipsf.read_image(tmp_path / "observed.png")

@@ -6,7 +6,7 @@
 //!                [--velocity-px-per-s VX,VY [--exposure-s T] | --mu-map MU.npy --angle-map A.npy
 //!                 | --velocity-mm-per-s VX,VY,VZ]
 //!                [--method wiener|hyper-laplacian|tv|richardson-lucy|bm3d]
-//!                [--nsr X | --noise-sigma S] [--iterations N] [--boundary unknown|reflect|periodic]
+//!                [--nsr X | --noise-sigma S | --full-well E --read-noise S] [--iterations N] [--boundary unknown|reflect|periodic]
 //!                [--noise-weights] [--transfer T] [--out-transfer T] [--saturation LEVEL|none] [--json]
 //!                --out OUT
 //! ```
@@ -21,7 +21,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use ipsf::core::io::{ImageFormat, WriteOptions, ensure_distinct, write_image};
 use ipsf::core::{Limits, Transfer};
-use ipsf::pipeline::params::{DEBLUR_PARAMETERS, deblur_method, flag_message};
+use ipsf::pipeline::params::{DEBLUR_PARAMETERS, deblur_method, flag_message, sensor_noise};
 use ipsf::pipeline::{
     DeblurRequest, KernelParams, KernelSource, MotionParams, MotionSource, Photo, Saturation,
     deblur_photo, read_motion_map,
@@ -110,6 +110,16 @@ pub struct Args {
     /// default, fitted per channel (Poisson-Gaussian: shot and read noise).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub noise_sigma: Option<f64>,
+    /// The sensor's full well, electrons (> 0), instead of fitting the
+    /// noise: shot noise of variance v / E at a value v on the raw [0, 1]
+    /// scale, before white balance (a DNG's white balance and demosaicing
+    /// carry it to each channel). With --read-noise.
+    #[arg(long, value_name = "E", allow_negative_numbers = true)]
+    pub full_well: Option<f64>,
+    /// The sensor's read noise on the raw [0, 1] scale (>= 0), with
+    /// --full-well.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub read_noise: Option<f64>,
     /// With the noise fitted: weight each pixel's data by its own noise
     /// level (shot noise grows with the signal) instead of one RMS sigma per
     /// channel. Sparse-prior methods only; slower (five conjugate-gradient
@@ -260,6 +270,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.out.display()
         );
     }
+    let sensor_noise = sensor_noise(args.full_well, args.read_noise, args.noise_sigma, args.nsr)
+        .map_err(flag_names)?;
     ensure_distinct(&args.input, &args.out)?;
     let limits = Limits::default();
     let source = kernel_source(&args, &limits)?;
@@ -273,6 +285,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         out_transfer,
         noise_weights: args.noise_weights,
         clip: !args.no_clip,
+        sensor_noise,
     };
     let bar = (method.kind() != MethodKind::Wiener)
         .then(|| crate::cmd::progress::bar(0, "deblurring [{bar:30}] {pos}/{len} {elapsed}"));

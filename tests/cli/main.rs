@@ -13,5 +13,6 @@ mod design;
 mod interrupt;
 mod kernel;
 mod metrics;
+mod raw_noise;
 mod reproduce;
 mod simulate;

@@ -13,6 +13,7 @@ use crate::input::Photo;
 use crate::kernels::{KernelSource, KernelSummary, Kernels};
 use crate::motion::{MotionSource, motion_kernels};
 use crate::noise::{self, ChannelNoise};
+use ipsf_restore::noise::PoissonGaussian;
 
 /// What to do with a photograph.
 #[derive(Clone, Debug)]
@@ -43,6 +44,11 @@ pub struct DeblurRequest {
     /// (`--no-clip`), a float output keeps values above 1 (a clipped
     /// highlight deblurred above full scale) and below 0.
     pub clip: bool,
+    /// The sensor's noise, given instead of fitted when the method's noise
+    /// is [`Noise::Estimate`]: the Poisson-Gaussian model on the raw
+    /// `[0, 1]` scale before white balance ([`noise::given_photo`]). By
+    /// default `None`: fitted ([`noise::estimate_photo`]).
+    pub sensor_noise: Option<PoissonGaussian>,
 }
 
 impl DeblurRequest {
@@ -57,6 +63,7 @@ impl DeblurRequest {
             out_transfer: None,
             noise_weights: false,
             clip: true,
+            sensor_noise: None,
         }
     }
 }
@@ -298,6 +305,13 @@ pub fn deblur_photo(
     let mut noises = Vec::with_capacity(channels);
     let mut methods = Vec::with_capacity(channels);
     let mut weights: Vec<Option<Plane>> = vec![None; channels];
+    ipsf_core::cancel::check()?;
+    let mut fitted = match (req.method.noise(), &req.sensor_noise) {
+        (Some(Noise::Estimate), Some(sensor)) => noise::given_photo(photo, sensor),
+        (Some(Noise::Estimate), None) => noise::estimate_photo(photo),
+        _ => Vec::new(),
+    }
+    .into_iter();
     for (c, plane) in image.planes().iter().enumerate() {
         ipsf_core::cancel::check()?;
         let (n, method) = match req.method.noise() {
@@ -313,7 +327,7 @@ pub fn deblur_photo(
                 req.method,
             ),
             Some(Noise::Estimate) => {
-                let (n, model) = noise::estimate(plane, photo.saturated.get(c));
+                let (n, model) = fitted.next().expect("one noise model per channel");
                 match model.filter(|m| req.noise_weights && masked && m.a > 0.0) {
                     Some(model) => {
                         let sigma_ref = n.sigma_range.map_or(model.sigma_at(0.0), |r| r.0);

@@ -3,6 +3,7 @@
 use std::path::Path;
 use std::str::FromStr;
 
+use ipsf_core::io::dng::Sensor;
 use ipsf_core::io::{Decoded, ImageFormat, read_decoded};
 use ipsf_core::{Error, Image, Limits, Result, Transfer};
 use ndarray::Array2;
@@ -66,6 +67,9 @@ pub struct Photo {
     pub saturated: Vec<Array2<bool>>,
     /// The file format, when read from a file.
     pub format: Option<ImageFormat>,
+    /// For a DNG: the photosites and white balance the image was decoded
+    /// from (the noise is fitted there: [`crate::noise::estimate_photo`]).
+    pub sensor: Option<Sensor>,
 }
 
 impl Photo {
@@ -94,9 +98,11 @@ impl Photo {
             image,
             format,
             sensor_clipped,
+            sensor,
         } = read_decoded(path, limits)?;
         let mut photo = Photo::from_stored(image, transfer, saturation);
         photo.format = Some(format);
+        photo.sensor = sensor;
         if let Some(clipped) = sensor_clipped {
             photo.add_saturated(&clipped);
         }
@@ -128,6 +134,7 @@ impl Photo {
             transfer,
             saturated,
             format: None,
+            sensor: None,
         }
     }
 

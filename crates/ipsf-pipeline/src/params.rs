@@ -10,11 +10,12 @@
 
 use ipsf_core::{Error, Limits, Result};
 use ipsf_psf::Sizing;
+use ipsf_restore::noise::PoissonGaussian;
 use ipsf_restore::{Method, MethodKind};
 
 /// The parameters of `deblur` that the library's messages name (the
 /// kernel source, the motion, the method), in snake case.
-pub const DEBLUR_PARAMETERS: [&str; 16] = [
+pub const DEBLUR_PARAMETERS: [&str; 18] = [
     "velocity_px_per_s",
     "velocity_mm_per_s",
     "exposure_s",
@@ -25,6 +26,8 @@ pub const DEBLUR_PARAMETERS: [&str; 16] = [
     "depth_mm",
     "noise_sigma",
     "noise_weights",
+    "full_well",
+    "read_noise",
     "kernel",
     "radius",
     "camera",
@@ -97,6 +100,55 @@ pub fn deblur_method(
     Method::from_flags(kind, nsr, noise_sigma, iterations)
 }
 
+/// The sensor's noise of the front ends' `full_well` (electrons) and
+/// `read_noise` (raw `[0, 1]` scale): the Poisson-Gaussian model `a = 1 /
+/// full_well`, `b = read_noise^2` ([`crate::DeblurRequest::sensor_noise`]);
+/// `None` when neither is given.
+///
+/// # Errors
+/// [`Error::Invalid`] naming `full_well` or `read_noise` when only one is
+/// given, when the full well is not a finite number `> 0` or the read noise
+/// not a finite number `>= 0`, or when `noise_sigma` or `nsr` is given too.
+pub fn sensor_noise(
+    full_well: Option<f64>,
+    read_noise: Option<f64>,
+    noise_sigma: Option<f64>,
+    nsr: Option<f64>,
+) -> Result<Option<PoissonGaussian>> {
+    let (e, s) = match (full_well, read_noise) {
+        (None, None) => return Ok(None),
+        (Some(e), Some(s)) => (e, s),
+        (Some(_), None) => {
+            return Err(Error::invalid("full_well", "needs read_noise too"));
+        }
+        (None, Some(_)) => {
+            return Err(Error::invalid("read_noise", "needs full_well too"));
+        }
+    };
+    if noise_sigma.is_some() || nsr.is_some() {
+        return Err(Error::invalid(
+            "full_well",
+            "gives the noise; it does not apply with noise_sigma or nsr",
+        ));
+    }
+    if !(e.is_finite() && e > 0.0) {
+        return Err(Error::invalid(
+            "full_well",
+            format!("must be a number of electrons > 0, got {e}"),
+        ));
+    }
+    if !(s.is_finite() && s >= 0.0) {
+        return Err(Error::invalid(
+            "read_noise",
+            format!("must be >= 0 on the raw [0, 1] scale, got {s}"),
+        ));
+    }
+    Ok(Some(PoissonGaussian {
+        a: 1.0 / e,
+        b: s * s,
+    }))
+}
+
 /// The sizing of a kernel whose side a front end was given (`size`, in
 /// px; `None`: the smallest odd side that holds the whole support).
 ///
@@ -154,6 +206,34 @@ mod tests {
             "--noise-weights weights by the fitted noise; it does not apply with --noise-sigma"
         );
         assert!(deblur_method(None, None, None, None, true).is_ok());
+    }
+
+    #[test]
+    fn the_sensor_noise_needs_both_parts_and_no_other_noise() {
+        let m = sensor_noise(Some(4000.0), Some(0.002), None, None)
+            .unwrap()
+            .unwrap();
+        assert_eq!((m.a, m.b), (1.0 / 4000.0, 0.002 * 0.002));
+        assert_eq!(sensor_noise(None, None, Some(0.01), None).unwrap(), None);
+        let msg = |r: Result<Option<PoissonGaussian>>| {
+            flag_message(&r.unwrap_err(), &DEBLUR_PARAMETERS).unwrap()
+        };
+        assert_eq!(
+            msg(sensor_noise(Some(4000.0), None, None, None)),
+            "--full-well needs --read-noise too"
+        );
+        assert_eq!(
+            msg(sensor_noise(Some(0.0), Some(0.0), None, None)),
+            "--full-well must be a number of electrons > 0, got 0"
+        );
+        assert_eq!(
+            msg(sensor_noise(Some(1e3), Some(-1.0), None, None)),
+            "--read-noise must be >= 0 on the raw [0, 1] scale, got -1"
+        );
+        assert_eq!(
+            msg(sensor_noise(Some(1e3), Some(0.0), Some(0.01), None)),
+            "--full-well gives the noise; it does not apply with --noise-sigma or --nsr"
+        );
     }
 
     #[test]

@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use ipsf_calib::{CalibError, CalibrateOptions, CalibrationReport, Target, linear_shot};
 use ipsf_core::io::{WriteOptions, read_image};
 use ipsf_core::{Error, Image, Limits, Transfer};
-use ipsf_pipeline::params::deblur_method;
+use ipsf_pipeline::params::{deblur_method, sensor_noise};
 use ipsf_pipeline::{
     DeblurRequest, KernelParams, KernelSource, KernelSpec, MotionParams, Photo, Saturation,
     deblur_photo, read_motion_map,
@@ -91,7 +91,7 @@ type Deblurred<'py> = (Bound<'py, PyArrayDyn<f32>>, String, Vec<String>);
     camera=None, depth_mm=None, camera_crop=None, transfer="linear", out_transfer=None,
     saturation=None, method=None, nsr=None, noise_sigma=None, iterations=None, boundary=None,
     noise_weights=false, velocity_px_per_s=None, exposure_s=None, mu_map=None, angle_map=None,
-    velocity_mm_per_s=None, clip=true
+    velocity_mm_per_s=None, clip=true, full_well=None, read_noise=None
 ))]
 #[allow(clippy::too_many_arguments)]
 fn deblur<'py>(
@@ -121,6 +121,8 @@ fn deblur<'py>(
     angle_map: Option<&Bound<'py, PyAny>>,
     velocity_mm_per_s: Option<[f64; 3]>,
     clip: bool,
+    full_well: Option<f64>,
+    read_noise: Option<f64>,
 ) -> PyResult<Deblurred<'py>> {
     let image = ImageArg::extract(image, "image")?;
     // Every parameter first: nothing is copied for a call that fails here.
@@ -134,6 +136,7 @@ fn deblur<'py>(
         .transpose()
         .map_err(|e| parse_err("boundary", e))?;
     let method = deblur_method(kind, nsr, noise_sigma, iterations, noise_weights).map_err(to_py)?;
+    let sensor_noise = sensor_noise(full_well, read_noise, noise_sigma, nsr).map_err(to_py)?;
     let transfer = transfer_of("transfer", transfer).map_err(to_py)?;
     let out_transfer = out_transfer
         .map(|t| transfer_of("out_transfer", t))
@@ -235,6 +238,7 @@ fn deblur<'py>(
         req.out_transfer = out_transfer;
         req.noise_weights = noise_weights;
         req.clip = clip;
+        req.sensor_noise = sensor_noise;
         let (out, report) = deblur_photo(&photo, &req, &|_, _| {})?;
         let json =
             serde_json::to_string(&report).map_err(|e| Error::invalid("report", e.to_string()))?;
@@ -434,21 +438,25 @@ type ChannelFit = (
 
 /// The Poisson-Gaussian noise fit of each channel of linear values, exactly
 /// as the pipeline fits it when deblurring with the noise estimated
-/// (`ipsf_pipeline::noise::estimate`, saturated pixels, values >= 1, left
-/// out).
+/// (`ipsf_pipeline::noise::estimate_photo`: saturated pixels, values >= 1,
+/// left out; a Bayer DNG given by its path fitted at its photosites).
 #[pyfunction]
 fn fit_noise(py: Python<'_>, image: &Bound<'_, PyAny>) -> PyResult<Vec<ChannelFit>> {
     let image = split(ImageArg::extract(image, "image")?, "image").map_err(to_py)?;
     run(py, move || {
-        let (img, _) = load(image, "image")?;
-        let photo = Photo::from_stored(img, Transfer::Linear, Saturation::default());
-        Ok(photo
-            .image
-            .planes()
-            .iter()
-            .enumerate()
-            .map(|(c, plane)| {
-                let (n, model) = ipsf_pipeline::noise::estimate(plane, photo.saturated.get(c));
+        let photo = match image {
+            (Some(img), _) => Photo::from_stored(img, Transfer::Linear, Saturation::default()),
+            (None, Some(p)) => Photo::read(
+                &p,
+                Transfer::Linear,
+                Saturation::default(),
+                &Limits::default(),
+            )?,
+            (None, None) => unreachable!("an array or a path"),
+        };
+        Ok(ipsf_pipeline::noise::estimate_photo(&photo)
+            .into_iter()
+            .map(|(n, model)| {
                 (
                     model.map(|m| m.a),
                     model.map(|m| m.b),

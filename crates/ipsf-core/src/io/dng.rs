@@ -133,7 +133,34 @@ pub fn decode_dng_with_clipping(
     path: &Path,
     limits: &Limits,
 ) -> Result<(Image, ndarray::Array2<bool>)> {
-    let (img, clipped, crop) = match read_dng_raw(bytes, path, limits)? {
+    decode_dng_with_sensor(bytes, path, limits).map(|(img, clipped, _)| (img, clipped))
+}
+
+/// The photosites behind a decoded DNG image: what a noise model at the
+/// photosites needs (the noise of a demosaiced image is not white and not
+/// the sensor's).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sensor {
+    /// White-balance factors applied to R, G, B (smallest 1): a value `v`
+    /// on the raw `[0, 1]` scale (step 1 of the module docs) is `wb[c] v`
+    /// in the decoded image.
+    pub wb: [f32; 3],
+    /// For a Bayer DNG: the scaled, white-balanced and clipped photosites of
+    /// the active area ([`Mosaic::data`]) and their pattern; `None` for a
+    /// LinearRaw DNG, whose decoded samples are its photosites' own values.
+    pub mosaic: Option<(Plane, Cfa)>,
+}
+
+/// [`decode_dng_with_clipping`], and the [`Sensor`] the image came from.
+///
+/// # Errors
+/// As [`decode_dng`].
+pub fn decode_dng_with_sensor(
+    bytes: &[u8],
+    path: &Path,
+    limits: &Limits,
+) -> Result<(Image, ndarray::Array2<bool>, Sensor)> {
+    let (img, clipped, crop, sensor) = match read_dng_raw(bytes, path, limits)? {
         DngRaw::Mosaic(m) => {
             let mut img = crate::demosaic::malvar_he_cutler(&m.data, m.cfa)
                 .map_err(|e| Error::format(path, e.to_string()))?;
@@ -141,7 +168,11 @@ pub fn decode_dng_with_clipping(
                 p.mapv_inplace(|v| v.clamp(0.0, 1.0));
             }
             let clipped = dilate(&m.data.mapv(|v| v >= 1.0), DEMOSAIC_REACH_PX);
-            (img, clipped, m.default_crop)
+            let sensor = Sensor {
+                wb: m.wb,
+                mosaic: Some((m.data, m.cfa)),
+            };
+            (img, clipped, m.default_crop, sensor)
         }
         DngRaw::Linear(l) => {
             let (h, w) = l.rgb.dim();
@@ -149,11 +180,15 @@ pub fn decode_dng_with_clipping(
             let clipped = ndarray::Array2::from_shape_fn((h, w), |(y, x)| {
                 planes.iter().any(|p| p[[y, x]] >= 1.0)
             });
-            (l.rgb, clipped, l.default_crop)
+            let sensor = Sensor {
+                wb: l.wb,
+                mosaic: None,
+            };
+            (l.rgb, clipped, l.default_crop, sensor)
         }
     };
     Ok(match crop {
-        None => (img, clipped),
+        None => (img, clipped, sensor),
         Some(c) => {
             let rows = c.y..c.y + c.height;
             let cols = c.x..c.x + c.width;
@@ -165,6 +200,7 @@ pub fn decode_dng_with_clipping(
             (
                 Image::from_planes(planes),
                 clipped.slice(ndarray::s![rows, cols]).to_owned(),
+                sensor,
             )
         }
     })

@@ -234,6 +234,9 @@ pub struct Decoded {
     /// channel ([`dng::decode_dng_with_clipping`]). `None` for other formats,
     /// whose clipped pixels are those at the top of the scale.
     pub sensor_clipped: Option<Array2<bool>>,
+    /// For a DNG: its photosites and white balance ([`dng::Sensor`]), for a
+    /// noise model at the photosites. `None` for other formats.
+    pub sensor: Option<dng::Sensor>,
 }
 
 /// [`read_image`], and the format and (for a DNG) the clipped pixels.
@@ -248,18 +251,20 @@ pub fn read_decoded(path: impl AsRef<Path>, limits: &Limits) -> Result<Decoded> 
     if format == ImageFormat::Dng {
         let mut bytes = Vec::new();
         std::io::Read::read_to_end(&mut reader, &mut bytes).map_err(|e| Error::io(path, e))?;
-        let (image, clipped) = dng::decode_dng_with_clipping(&bytes, path, limits)?;
+        let (image, clipped, sensor) = dng::decode_dng_with_sensor(&bytes, path, limits)?;
         check_finite_image(&image, path)?;
         return Ok(Decoded {
             image,
             format,
             sensor_clipped: Some(clipped),
+            sensor: Some(sensor),
         });
     }
     Ok(Decoded {
         image: decode_image(reader, format, path, limits)?,
         format,
         sensor_clipped: None,
+        sensor: None,
     })
 }
 
