@@ -5,7 +5,7 @@ the values an independent reader gives for them.
 Run from the repository root, in a virtual environment with numpy and
 rawpy (CI does not run this; the files are committed):
 
-    python3 -m venv /tmp/v && /tmp/v/bin/pip install numpy rawpy
+    python3 -m venv /tmp/v && /tmp/v/bin/pip install numpy rawpy pillow
     /tmp/v/bin/python tools/dng_fixtures.py
 
 The files are written by this script's own TIFF writer (so that strips,
@@ -28,6 +28,11 @@ every photosite LibRaw returns, or the script fails.
 
 The raw values are a smooth colour scene plus a saturated corner, so
 clipping and white balance are both exercised.
+
+The lossy DNGs (8-bit baseline JPEG tiles, written with Pillow, which the
+virtual environment then needs too) cannot be compared exactly: their
+expected values are the definitions applied to what libjpeg decodes from
+each tile, and LibRaw's distance from them is printed.
 """
 import pathlib
 import struct
@@ -44,14 +49,13 @@ TYPES = {"B": (1, "B"), "s": (2, "s"), "H": (3, "H"), "I": (4, "I"), "2I": (5, "
          "2i": (10, "ii")}
 
 
-def tiff(ifd_tags, blocks):
-    """A little-endian TIFF with one IFD. `ifd_tags`: (tag, type, values);
-    `blocks`: byte strings appended after the IFD, whose offsets replace
-    the placeholder value `("offsets", key)` of tags 273/324 (strip/tile
-    offsets). Returns the file's bytes."""
+def ifd(ifd_tags, blocks, ifd_at):
+    """One little-endian IFD placed at offset `ifd_at`, followed by its data.
+    `ifd_tags`: (tag, type, values); `blocks`: byte strings placed after the
+    IFD, whose offsets replace the placeholder value "offsets" of tags
+    273/324 (strip/tile offsets). Returns the IFD's and its data's bytes."""
     entries = sorted(ifd_tags, key=lambda t: t[0])
     n = len(entries)
-    ifd_at = 8
     data_at = ifd_at + 2 + 12 * n + 4
     extra = bytearray()
 
@@ -85,9 +89,27 @@ def tiff(ifd_tags, blocks):
         else:
             value = struct.pack("<I", place(payload))
         out_entries.append(struct.pack("<HHI", tag, code, count) + value)
-    head = b"II*\0" + struct.pack("<I", ifd_at)
-    ifd = struct.pack("<H", n) + b"".join(out_entries) + struct.pack("<I", 0)
-    return head + ifd + bytes(extra)
+    return struct.pack("<H", n) + b"".join(out_entries) + struct.pack("<I", 0) + bytes(extra)
+
+
+def tiff(ifd_tags, blocks):
+    """A little-endian TIFF with one IFD (see `ifd`). Returns the file's bytes."""
+    return b"II*\0" + struct.pack("<I", 8) + ifd(ifd_tags, blocks, 8)
+
+
+def tiff_with_subifd(preview_tags, preview_blocks, raw_tags, raw_blocks):
+    """A little-endian TIFF whose first IFD is a preview (NewSubFileType 1)
+    and whose raw image is in that IFD's SubIFD (tag 330), as Adobe's
+    converter writes a DNG."""
+    def first(sub_at):
+        tags = [(254, "I", 1)] + list(preview_tags) + [(330, "I", sub_at)]
+        return ifd(tags, preview_blocks, 8)
+
+    sub_at = 8 + len(first(0))
+    sub_at += sub_at % 2
+    head = first(sub_at)
+    return (b"II*\0" + struct.pack("<I", 8) + head + b"\0" * (sub_at - 8 - len(head))
+            + ifd(raw_tags, raw_blocks, sub_at))
 
 
 def ljpeg(samples, components, predictor=1):
@@ -281,6 +303,65 @@ def linear_raw(name, black, white, neutral, h=32, w=48):
     save(name, mine)
 
 
+def lossy_linear_raw(name, neutral, subsampling, linearization=None, h=32, w=48, tile=16):
+    """A lossy LinearRaw DNG as Adobe's converter writes one: 8-bit samples in
+    baseline JPEG tiles (Compression 34892, written by Pillow's libjpeg at
+    quality 90 with chroma `subsampling`: 0 is 4:4:4, 2 is 4:2:0), in the
+    SubIFD of a preview IFD, with an optional LinearizationTable from the
+    8-bit values to 16-bit levels (WhiteLevel 65535, else 255).
+
+    The expected values are the DNG definitions applied to the samples
+    libjpeg (through Pillow) decodes from each tile; a decoder with another
+    IDCT or chroma upsampling differs from them by its own rounding. LibRaw
+    (rawpy) is asked too, and its values are printed beside them."""
+    import io
+
+    from PIL import Image as PilImage
+
+    wb = wb_of(neutral)
+    rgb = np.clip(scene(h, w), 0.0, 1.0)
+    white = 65535 if linearization is not None else 255
+    lin = rgb / wb * white
+    if linearization is not None:
+        table = np.asarray(linearization, dtype=np.float64)
+        stored = np.abs(table[None, None, None, :] - lin[..., None]).argmin(-1).astype(np.uint8)
+    else:
+        table = np.arange(256, dtype=np.float64)
+        stored = np.clip(np.round(lin), 0, 255).astype(np.uint8)
+    padded = np.pad(stored, ((0, -h % tile), (0, -w % tile), (0, 0)), mode="edge")
+    blocks, decoded = [], np.zeros_like(padded)
+    for ty in range(0, padded.shape[0], tile):
+        for tx in range(0, padded.shape[1], tile):
+            buf = io.BytesIO()
+            PilImage.fromarray(padded[ty:ty + tile, tx:tx + tile]).save(
+                buf, "JPEG", quality=90, subsampling=subsampling)
+            blocks.append(buf.getvalue())
+            decoded[ty:ty + tile, tx:tx + tile] = np.asarray(PilImage.open(io.BytesIO(blocks[-1])))
+    tags = dng_tags(w, h, 3, (0, 0, 0), white, neutral, repeat=(1, 1), photometric=34892,
+                    linearization=linearization, bits=8, compression=34892)
+    # The DNG specification's file-wide tags (version, camera, colour) sit in
+    # the first IFD; the raw image's own (levels, table, layout) in its IFD.
+    global_tags = {271, 272, 274, 50706, 50707, 50708, 50721, 50728, 50778}
+    preview = np.full((8, 12, 3), 128, dtype=np.uint8)
+    preview_tags = [t for t in tags if t[0] in global_tags] + [
+        (256, "I", 12), (257, "I", 8), (258, "H", [8, 8, 8]), (259, "H", 1), (262, "H", 2),
+        (277, "H", 3), (284, "H", 1), (273, "I", "offsets"), (278, "I", 8),
+        (279, "I", [preview.nbytes])]
+    tags = [t for t in tags if t[0] not in global_tags]
+    tags += [(322, "I", tile), (323, "I", tile), (324, "I", "offsets"),
+             (325, "I", [len(b) for b in blocks])]
+    (OUT / f"{name}.dng").write_bytes(
+        tiff_with_subifd(preview_tags, [preview.tobytes()], tags, blocks))
+    mine = np.clip(table[decoded[:h, :w]] / white * wb, 0.0, 1.0)
+    try:
+        theirs = libraw_linear(name)
+        print(f"{name}: max |libjpeg definition - LibRaw| = "
+              f"{float(np.abs(mine - theirs).max()):.2e}")
+    except Exception as e:  # LibRaw may lack a JPEG decoder for lossy DNG
+        print(f"{name}: LibRaw does not read it: {e}")
+    save(name, mine)
+
+
 def libraw_bayer(name):
     """The mosaic from what LibRaw reads: its visible photosites, black per
     colour index, white level, as-shot balance; with the visible area's
@@ -361,6 +442,15 @@ bayer("rggb_ljpeg_strip", "RGGB", black=(128, 130, 132, 134), white=65535,
 # their ranges into its as-shot balance, cam_mul[c] (white - black[0]) /
 # (white - black[c]), so its balance would not be AsShotNeutral's.)
 linear_raw("linear_raw", black=(120, 120, 120), white=16383, neutral=(0.6, 1.0, 0.75))
+
+# Lossy DNG (Compression 34892): LinearRaw 8-bit baseline JPEG tiles in a
+# SubIFD with a LinearizationTable (as Adobe's converter writes them), chroma
+# 4:4:4 and 4:2:0.
+GAMMA_TABLE = [int(round(65535 * (i / 255) ** 2.2)) for i in range(256)]
+lossy_linear_raw("lossy_linear_raw", neutral=(0.6, 1.0, 0.75), subsampling=0,
+                 linearization=GAMMA_TABLE)
+lossy_linear_raw("lossy_linear_raw_420", neutral=(0.5, 1.0, 0.8), subsampling=2,
+                 linearization=GAMMA_TABLE)
 
 # Refused files: a 2 x 2 pattern that is not Bayer (greens side by side),
 # a 3 x 3 pattern, an X-Trans 6 x 6 pattern.

@@ -179,11 +179,12 @@ def test_read_image_is_the_clis_decoding(cli, tmp_path, photo):
 
 
 def test_read_image_reads_dng_as_the_cli_does(cli, tmp_path, root):
-    # The wheel is built with DNG input (README, "Python"): a CFA mosaic and
-    # a LinearRaw file decode to the command line's linear camera RGB, read
+    # The wheel is built with DNG input (README, "Python"): a CFA mosaic, a
+    # LinearRaw file and a lossy one decode to the command line's linear
+    # camera RGB, read
     # back through `ipsf deblur` with a 1 x 1 unit kernel and nsr 0.
     np.save(tmp_path / "delta.npy", np.ones((1, 1)))
-    for name in ("rggb", "linear_raw"):
+    for name in ("rggb", "linear_raw", "lossy_linear_raw"):
         src = root / "crates" / "ipsf-core" / "tests" / "data" / "dng" / f"{name}.dng"
         out = tmp_path / f"{name}.npy"
         cli("deblur", src, "--kernel", tmp_path / "delta.npy", "--nsr", "0",

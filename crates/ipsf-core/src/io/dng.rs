@@ -2,15 +2,15 @@
 //! RGB.
 //!
 //! The file is parsed and its raw image decompressed by the `rawler` crate
-//! (uncompressed strips and tiles, lossless JPEG strips and tiles; also
-//! deflate and JPEG XL, which no fixture here tests). It is LGPL-2.1 licensed,
-//! so it is an optional dependency behind the `dng` cargo feature (on by
+//! (uncompressed strips and tiles, lossless JPEG strips and tiles, lossy
+//! JPEG tiles; also deflate and JPEG XL, which no fixture here tests). It
+//! is LGPL-2.1 licensed, so it is an optional dependency behind the `dng` cargo feature (on by
 //! default in the `ipsf` command; see the README on what that means for
 //! redistribution). Without the feature, reading a `.dng` file is an error
 //! that says so. Before rawler sees the file, its TIFF structure is walked
 //! here and every image, tile and strip it announces is checked against
-//! the limits, and so is the frame size each lossless-JPEG tile or strip
-//! declares (rawler allocates what they say).
+//! the limits, and so is the frame size each JPEG (lossless or lossy) tile
+//! or strip declares (rawler allocates what they say).
 //!
 //! # From raw values to linear RGB
 //!
@@ -41,9 +41,13 @@
 //! `DefaultCropSize` (relative to the active area) after demosaicing, so
 //! that the crop's border pixels are interpolated from their neighbours.
 //! Only 2 x 2 Bayer mosaics (RGGB, BGGR, GRBG, GBRG) and LinearRaw images
-//! are accepted; X-Trans and other filter arrays, other sample counts and
-//! lossy-JPEG (compression 34892) raw images are refused with one-line
-//! errors that name them.
+//! are accepted; X-Trans and other filter arrays and other sample counts
+//! are refused with one-line errors that name them. Lossy DNG (Compression
+//! 34892: 8-bit baseline JPEG tiles of a LinearRaw image, as Adobe's
+//! converter writes them, in a SubIFD) is decoded by rawler with the `image`
+//! crate's JPEG decoder; its IDCT and chroma upsampling round as libjpeg's
+//! do to within one 8-bit level (4:4:4) or two (4:2:0), before the
+//! LinearizationTable.
 
 use std::path::Path;
 
@@ -289,13 +293,6 @@ pub fn read_dng_raw(bytes: &[u8], path: &Path, limits: &Limits) -> Result<DngRaw
     }
     // The raw image rawler decodes: the first IFD marked as the main image.
     if let Some(raw_ifd) = images.iter().find(|im| im.main) {
-        if raw_ifd.compression == 34892 {
-            return Err(fmt(
-                "unsupported DNG compression: lossy JPEG (34892); only uncompressed, lossless \
-                 JPEG, deflate and JPEG XL raw images are read"
-                    .into(),
-            ));
-        }
         if let Some((r, c)) = raw_ifd.cfa_dim.filter(|&d| d != (2, 2)) {
             let what = if (r, c) == (6, 6) { " (X-Trans)" } else { "" };
             return Err(fmt(format!(
@@ -532,7 +529,6 @@ struct IfdImage {
     tile: Option<(u32, u32)>,
     /// NewSubFileType 0: a main image (rawler decodes the first such).
     main: bool,
-    compression: u32,
     /// CFARepeatPatternDim (rows, columns).
     cfa_dim: Option<(u32, u32)>,
     /// Why a tile or strip cannot be decoded within its bounds, if so.
@@ -560,7 +556,7 @@ const MAX_BLOCKS: u64 = 1 << 16;
 /// For every IFD with both dimensions it returns what the caller checks
 /// against its limits and supported layouts ([`IfdImage`]), having
 /// checked that the tile and strip counts match the image (at most
-/// [`MAX_BLOCKS`]) and that each lossless-JPEG tile or strip declares a
+/// [`MAX_BLOCKS`]) and that each JPEG (lossless or lossy) tile or strip declares a
 /// frame no larger than its tile or strip (rawler allocates the frame the
 /// JPEG header declares).
 #[cfg(feature = "dng")]
@@ -710,8 +706,12 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                         "{oc} tile or strip offsets and {cc} byte counts for an image of \
                          {blocks} (at most {MAX_BLOCKS})"
                     ));
-                } else if compression == 7 {
-                    // Lossless JPEG: each block's frame within its block.
+                } else if let Some((sof, kind)) = match compression {
+                    7 => Some((LOSSLESS_SOF, "lossless")),
+                    34892 => Some((BASELINE_SOF, "lossy")),
+                    _ => None,
+                } {
+                    // JPEG: each block's frame within its block.
                     for i in 0..oc {
                         let at = value_at(ot, od, i).ok_or_else(truncated)? as usize;
                         let len = value_at(ct, cd, i).ok_or_else(truncated)? as usize;
@@ -719,20 +719,19 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                             block_error = Some(format!("tile or strip {i} lies past the end"));
                             break;
                         };
-                        match ljpeg_frame(block) {
+                        match jpeg_frame(block, sof) {
                             Some(px) if px <= block_px * u64::from(spp) => {}
                             Some(px) => {
                                 block_error = Some(format!(
-                                    "lossless-JPEG tile or strip {i} declares {px} samples, \
+                                    "{kind}-JPEG tile or strip {i} declares {px} samples, \
                                      its tile or strip holds {}",
                                     block_px * u64::from(spp)
                                 ));
                                 break;
                             }
                             None => {
-                                block_error = Some(format!(
-                                    "tile or strip {i} is not a lossless JPEG stream"
-                                ));
+                                block_error =
+                                    Some(format!("tile or strip {i} is not a {kind} JPEG stream"));
                                 break;
                             }
                         }
@@ -745,7 +744,6 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                 samples: spp,
                 tile,
                 main: subfile == 0,
-                compression,
                 cfa_dim,
                 block_error,
                 linearization,
@@ -756,9 +754,20 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
     Ok(images)
 }
 
+/// The frame header marker of a lossless (process 14, Huffman) JPEG stream,
+/// as DNG's Compression 7 holds them.
+#[cfg(feature = "dng")]
+const LOSSLESS_SOF: &[u8] = &[0xC3];
+
+/// The frame header markers of the DCT JPEG streams a lossy DNG
+/// (Compression 34892) holds: baseline, extended sequential and progressive
+/// (Huffman), the processes the `image` crate's decoder reads.
+#[cfg(feature = "dng")]
+const BASELINE_SOF: &[u8] = &[0xC0, 0xC1, 0xC2];
+
 /// The most samples (lines x samples per line x components) any frame
-/// header (SOF3, lossless, Huffman) of a JPEG stream declares before its
-/// scan; `None` when the stream has no such header before its scan.
+/// header with a marker in `sof` declares before the stream's scan; `None`
+/// when the stream has no such header before its scan.
 ///
 /// The markers are found as rawler's lossless-JPEG parser finds them,
 /// since it allocates the frame of the last header it reads: after the
@@ -771,7 +780,7 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
 /// a segment-length walk would jump over, is counted too (a 4 KB file found
 /// by the fuzzer declared a 1.9 GB frame that way).
 #[cfg(feature = "dng")]
-fn ljpeg_frame(s: &[u8]) -> Option<u64> {
+fn jpeg_frame(s: &[u8], sof: &[u8]) -> Option<u64> {
     if s.get(..2)? != [0xFF, 0xD8] {
         return None;
     }
@@ -785,7 +794,7 @@ fn ljpeg_frame(s: &[u8]) -> Option<u64> {
         let marker = s[i + 1];
         i += 2;
         match marker {
-            0xC3 => {
+            m if sof.contains(&m) => {
                 let y = u64::from(u16::from_be_bytes([*s.get(i + 3)?, *s.get(i + 4)?]));
                 let x = u64::from(u16::from_be_bytes([*s.get(i + 5)?, *s.get(i + 6)?]));
                 let nf = *s.get(i + 7)?;

@@ -314,12 +314,62 @@ fn with_short_tag(mut bytes: Vec<u8>, tag: u16, value: u16) -> Vec<u8> {
     bytes
 }
 
+/// Lossy DNG (Compression 34892, 8-bit baseline JPEG tiles of a LinearRaw
+/// image in the SubIFD of a preview, LinearizationTable to 16 bits, chroma
+/// 4:4:4 and 4:2:0): the values the DNG definitions give to the samples
+/// libjpeg (Pillow) decodes from each tile, which LibRaw's agree with to
+/// 1.4e-2 and 1.7e-2 (one and two 8-bit levels at the table's steepest).
+/// Here within one 8-bit level (4:4:4) and two (4:2:0: the chroma
+/// upsampling is not libjpeg's) at the table's steepest point, times the
+/// white balance; measured 1.07e-2 and 2.44e-2.
 #[test]
-fn lossy_jpeg_raw_data_are_refused_by_name() {
+fn lossy_dng_matches_libjpeg_within_its_rounding() {
+    for (name, levels) in [("lossy_linear_raw", 1.0), ("lossy_linear_raw_420", 2.0)] {
+        let p = data(&format!("{name}.dng"));
+        let raw = read_dng_raw(&std::fs::read(&p).unwrap(), &p, &Limits::default()).unwrap();
+        let DngRaw::Linear(l) = raw else {
+            panic!("{name}: a LinearRaw image")
+        };
+        let (h, w) = l.rgb.dim();
+        assert_eq!((h, w), (32, 48), "{name}");
+        let planes = l.rgb.planes();
+        let v: Vec<f32> = (0..h * w * 3)
+            .map(|k| planes[k % 3][[k / 3 / w, k / 3 % w]])
+            .collect();
+        let worst = worst_difference(name, &[h, w, 3], v.iter());
+        eprintln!("{name}: largest difference {worst:.2e}");
+        // 65535 (1 - (254/255)^2.2) / 65535 = 0.0086 per level at the top of
+        // the table, times the largest white-balance factor (1.67, 2.0).
+        let wb_max = f64::from(l.wb.iter().copied().fold(0.0f32, f32::max));
+        let level = 1.0 - (254.0f64 / 255.0).powf(2.2);
+        assert!(worst <= levels * level * wb_max + 1e-6, "{name}: {worst}");
+    }
+}
+
+#[test]
+fn a_lossy_dng_without_jpeg_tiles_is_refused_by_name() {
     let bytes = with_short_tag(std::fs::read(data("rggb.dng")).unwrap(), 259, 34892);
     let e = decode_image_bytes(&bytes, ImageFormat::Dng, "l.dng", &Limits::default()).unwrap_err();
     let m = one_line_format_error(&e, "l.dng");
-    assert!(m.contains("lossy JPEG (34892)"), "{m}");
+    assert!(m.contains("is not a lossy JPEG stream"), "{m}");
+}
+
+#[test]
+fn a_lossy_jpeg_tile_declaring_a_huge_frame_is_refused_before_decoding() {
+    // The first tile's baseline frame header claims 65535 x 65535 x 3
+    // samples for a 16 x 16 tile.
+    let mut bytes = std::fs::read(data("lossy_linear_raw.dng")).unwrap();
+    let sof = bytes
+        .windows(2)
+        .position(|w| w == [0xFF, 0xC0])
+        .expect("a baseline JPEG frame header");
+    bytes[sof + 5..sof + 9].copy_from_slice(&[0xFF, 0xFF, 0xFF, 0xFF]);
+    let e = decode_image_bytes(&bytes, ImageFormat::Dng, "t.dng", &Limits::default()).unwrap_err();
+    let m = one_line_format_error(&e, "t.dng");
+    assert!(
+        m.contains("lossy-JPEG tile or strip 0 declares 12884508675 samples"),
+        "{m}"
+    );
 }
 
 #[test]
