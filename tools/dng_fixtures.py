@@ -5,7 +5,7 @@ the values an independent reader gives for them.
 Run from the repository root, in a virtual environment with numpy and
 rawpy (CI does not run this; the files are committed):
 
-    python3 -m venv /tmp/v && /tmp/v/bin/pip install numpy rawpy pillow
+    python3 -m venv /tmp/v && /tmp/v/bin/pip install numpy rawpy pillow imagecodecs
     /tmp/v/bin/python tools/dng_fixtures.py
 
 The files are written by this script's own TIFF writer (so that strips,
@@ -245,9 +245,10 @@ def bayer(name, pattern, black, white, neutral, h=32, w=48, active=None, repeat=
         raw = table[stored].astype(np.float64)
     else:
         stored = raw.astype(np.uint16)
+    compression = 7 if layout.startswith("ljpeg") else 52546 if layout == "jxl-tiles" else 1
     tags = dng_tags(w, h, 1, black, white, neutral, cfa=cfa, active=active, repeat=repeat,
                     crop=crop, linearization=linearization, bits=stored_bits,
-                    compression=7 if layout.startswith("ljpeg") else 1)
+                    compression=compression)
     if layout == "strip":
         blocks = [stored.tobytes()]
         tags += [(273, "I", "offsets"), (278, "I", h), (279, "I", [len(blocks[0])])]
@@ -274,8 +275,39 @@ def bayer(name, pattern, black, white, neutral, h=32, w=48, active=None, repeat=
                   for ty in range(0, h, th) for tx in range(0, w, tw)]
         tags += [(322, "I", tw), (323, "I", th), (324, "I", "offsets"),
                  (325, "I", [len(b) for b in blocks])]
+    elif layout == "jxl-tiles":
+        # DNG 1.7's JPEG XL: 16 x 16 tiles, lossless, at `stored_bits` bits
+        # per sample (libjxl through imagecodecs).
+        import imagecodecs
+
+        tw = th = 16
+        padded = np.pad(stored, ((0, -h % th), (0, -w % tw)), mode="edge")
+        blocks = [imagecodecs.jpegxl_encode(padded[ty:ty + th, tx:tx + tw], lossless=True,
+                                            bitspersample=stored_bits)
+                  for ty in range(0, h, th) for tx in range(0, w, tw)]
+        tags += [(322, "I", tw), (323, "I", th), (324, "I", "offsets"),
+                 (325, "I", [len(b) for b in blocks])]
     (OUT / f"{name}.dng").write_bytes(tiff(tags, blocks))
     full = np.clip((raw - blk) / (white - blk) * wb[col], 0.0, 1.0)
+    if layout == "jxl-tiles":
+        # LibRaw reads JPEG XL DNGs only when built with libjxl: the stored
+        # values are checked against imagecodecs' decode instead.
+        import imagecodecs
+
+        back = np.concatenate([np.concatenate(
+            [imagecodecs.jpegxl_decode(blocks[r * ((w + 15) // 16) + c])
+             for c in range((w + 15) // 16)], axis=1) for r in range((h + 15) // 16)], axis=0)
+        if not (back[:h, :w] == stored).all():
+            raise SystemExit(f"{name}: the JPEG XL tiles do not decode to the stored values")
+        try:
+            theirs, top, left = libraw_bayer(name)
+            compare(name, full[top:top + theirs.shape[0], left:left + theirs.shape[1]], theirs)
+        except Exception as e:
+            print(f"{name}: LibRaw does not read it ({e}); the tiles decode exactly")
+        if stored_bits not in (8, 16):
+            return  # refused by the reader: no expected values
+        save(name, full)
+        return
     theirs, top, left = libraw_bayer(name)
     compare(name, full[top:top + theirs.shape[0], left:left + theirs.shape[1]], theirs)
     mine = full
@@ -437,6 +469,12 @@ bayer("gbrg_ljpeg_pred6", "GBRG", black=(256, 256, 256, 256), white=4095,
       neutral=(0.5, 1.0, 0.7), layout="ljpeg-tiles-pred6")
 bayer("rggb_ljpeg_strip", "RGGB", black=(128, 130, 132, 134), white=65535,
       neutral=(0.5, 1.0, 0.9), layout="ljpeg-strip")
+# JPEG XL tiles (DNG 1.7): 16-bit, read; 10-bit, as recent phones write
+# them, refused by name (rawler renders 8- and 16-bit JPEG XL only).
+bayer("rggb_jxl_tiles", "RGGB", black=(512, 512, 512, 512), white=16383,
+      neutral=(0.5, 1.0, 0.8), layout="jxl-tiles")
+bayer("bad_jxl_10bit", "RGGB", black=(64, 64, 64, 64), white=1023, neutral=(0.5, 1.0, 0.8),
+      layout="jxl-tiles", stored_bits=10)
 # LinearRaw: three samples per pixel, no mosaic.
 # (One black level for the three samples: with different ones LibRaw folds
 # their ranges into its as-shot balance, cam_mul[c] (white - black[0]) /

@@ -3,14 +3,16 @@
 //!
 //! The file is parsed and its raw image decompressed by the `rawler` crate
 //! (uncompressed strips and tiles, lossless JPEG strips and tiles, lossy
-//! JPEG tiles; also deflate and JPEG XL, which no fixture here tests). It
-//! is LGPL-2.1 licensed, so it is an optional dependency behind the `dng` cargo feature (on by
+//! JPEG tiles, 8- and 16-bit JPEG XL tiles; also deflate, which no fixture
+//! here tests). It is LGPL-2.1 licensed, so it is an optional dependency behind the `dng` cargo feature (on by
 //! default in the `ipsf` command; see the README on what that means for
 //! redistribution). Without the feature, reading a `.dng` file is an error
 //! that says so. Before rawler sees the file, its TIFF structure is walked
 //! here and every image, tile and strip it announces is checked against
-//! the limits, and so is the frame size each JPEG (lossless or lossy) tile
-//! or strip declares (rawler allocates what they say).
+//! the limits, and so is the frame size each JPEG (lossless or lossy) or
+//! JPEG XL tile or strip declares (rawler allocates what they say); JPEG XL
+//! at other depths than 8 and 16 bits (10-bit phone files) is refused by
+//! name there, before rawler's decoder would stop on it.
 //!
 //! # From raw values to linear RGB
 //!
@@ -706,6 +708,22 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                         "{oc} tile or strip offsets and {cc} byte counts for an image of \
                          {blocks} (at most {MAX_BLOCKS})"
                     ));
+                } else if compression == JPEG_XL {
+                    // JPEG XL: each block's header read, its frame within its
+                    // block and its bit depth one rawler decodes.
+                    for i in 0..oc {
+                        let at = value_at(ot, od, i).ok_or_else(truncated)? as usize;
+                        let len = value_at(ct, cd, i).ok_or_else(truncated)? as usize;
+                        let Some(block) = b.get(at..at.saturating_add(len)) else {
+                            block_error = Some(format!("tile or strip {i} lies past the end"));
+                            break;
+                        };
+                        let holds = block_px * u64::from(spp);
+                        if let Err(m) = jxl_block(block, holds) {
+                            block_error = Some(format!("JPEG XL tile or strip {i}: {m}"));
+                            break;
+                        }
+                    }
                 } else if let Some((sof, kind)) = match compression {
                     7 => Some((LOSSLESS_SOF, "lossless")),
                     34892 => Some((BASELINE_SOF, "lossy")),
@@ -752,6 +770,46 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
         pending.push(u32_at(off + 2 + 12 * n).ok_or_else(truncated)? as usize);
     }
     Ok(images)
+}
+
+/// DNG's Compression value for JPEG XL tiles and strips (DNG 1.7).
+#[cfg(feature = "dng")]
+const JPEG_XL: u32 = 52546;
+
+/// Checks the header of a JPEG XL tile or strip that holds `holds` samples:
+/// its image (width x height x colour channels) must fit in them, and its
+/// samples must be 8 or 16 bits, the depths rawler's decoder renders (for
+/// others it stops with `unimplemented!`: a 10-bit stream, as recent phones
+/// write, is refused here by name instead). Only the header is parsed.
+#[cfg(feature = "dng")]
+fn jxl_block(block: &[u8], holds: u64) -> std::result::Result<(), String> {
+    use jxl_oxide::{InitializeResult, JxlImage};
+    let mut uninit = JxlImage::builder().build_uninit();
+    uninit
+        .feed_bytes(block)
+        .map_err(|e| format!("not a JPEG XL stream ({})", one_line(&e)))?;
+    let image = match uninit.try_init() {
+        Ok(InitializeResult::Initialized(image)) => image,
+        Ok(InitializeResult::NeedMoreData(_)) => {
+            return Err("not a JPEG XL stream (its header is cut short)".into());
+        }
+        Err(e) => return Err(format!("not a JPEG XL stream ({})", one_line(&e))),
+    };
+    let header = image.image_header();
+    let channels: u64 = if header.metadata.grayscale() { 1 } else { 3 };
+    let samples = u64::from(header.size.width) * u64::from(header.size.height) * channels;
+    if samples > holds {
+        return Err(format!(
+            "declares {samples} samples, the tile or strip holds {holds}"
+        ));
+    }
+    let bits = header.metadata.bit_depth.bits_per_sample();
+    if !matches!(bits, 8 | 16) {
+        return Err(format!(
+            "{bits}-bit samples; JPEG XL raw data are read at 8 and 16 bits per sample only"
+        ));
+    }
+    Ok(())
 }
 
 /// The frame header marker of a lossless (process 14, Huffman) JPEG stream,

@@ -89,6 +89,7 @@ fn every_bayer_variant_matches_the_reader_at_every_photosite() {
         ("bggr_ljpeg_tiles", Cfa::Bggr),
         ("gbrg_ljpeg_pred6", Cfa::Gbrg),
         ("rggb_ljpeg_strip", Cfa::Rggb),
+        ("rggb_jxl_tiles", Cfa::Rggb),
     ] {
         assert_eq!(mosaic(name).cfa, cfa, "{name}");
         assert_matches_expected(name);
@@ -344,6 +345,31 @@ fn lossy_dng_matches_libjpeg_within_its_rounding() {
         let level = 1.0 - (254.0f64 / 255.0).powf(2.2);
         assert!(worst <= levels * level * wb_max + 1e-6, "{name}: {worst}");
     }
+}
+
+/// JPEG XL tiles (DNG 1.7) at 10 bits per sample, as recent phones write
+/// them (written by libjxl through imagecodecs, tools/dng_fixtures.py), are
+/// refused by name before rawler's decoder, which renders 8- and 16-bit
+/// JPEG XL only, is reached (16-bit tiles decode: `rggb_jxl_tiles` above);
+/// a tile whose header is not JPEG XL is refused too.
+#[test]
+fn ten_bit_jpeg_xl_tiles_are_refused_by_name() {
+    let bytes = std::fs::read(data("bad_jxl_10bit.dng")).unwrap();
+    let e = decode_image_bytes(&bytes, ImageFormat::Dng, "x.dng", &Limits::default()).unwrap_err();
+    let m = one_line_format_error(&e, "x.dng");
+    assert!(
+        m.contains(
+            "JPEG XL tile or strip 0: 10-bit samples; JPEG XL raw data are read at 8 and 16"
+        ),
+        "{m}"
+    );
+    let bytes = with_short_tag(std::fs::read(data("rggb.dng")).unwrap(), 259, 52546);
+    let e = decode_image_bytes(&bytes, ImageFormat::Dng, "y.dng", &Limits::default()).unwrap_err();
+    let m = one_line_format_error(&e, "y.dng");
+    assert!(
+        m.contains("JPEG XL tile or strip 0: not a JPEG XL stream"),
+        "{m}"
+    );
 }
 
 #[test]
