@@ -245,7 +245,8 @@ def bayer(name, pattern, black, white, neutral, h=32, w=48, active=None, repeat=
         raw = table[stored].astype(np.float64)
     else:
         stored = raw.astype(np.uint16)
-    compression = 7 if layout.startswith("ljpeg") else 52546 if layout == "jxl-tiles" else 1
+    compression = (7 if layout.startswith(("ljpeg", "dct12")) else 52546 if layout == "jxl-tiles"
+                   else 1)
     tags = dng_tags(w, h, 1, black, white, neutral, cfa=cfa, active=active, repeat=repeat,
                     crop=crop, linearization=linearization, bits=stored_bits,
                     compression=compression)
@@ -275,6 +276,28 @@ def bayer(name, pattern, black, white, neutral, h=32, w=48, active=None, repeat=
                   for ty in range(0, h, th) for tx in range(0, w, tw)]
         tags += [(322, "I", tw), (323, "I", th), (324, "I", "offsets"),
                  (325, "I", [len(b) for b in blocks])]
+    elif layout == "dct12-tiles":
+        # The lossy modes of cinema cameras: 16 x 16 tiles, each one 12-bit
+        # extended-sequential DCT JPEG frame of one component and 8 lines of
+        # 32 samples (only the counts match the tile), libjpeg-turbo through
+        # imagecodecs at quality 90.
+        import imagecodecs
+
+        tw = th = 16
+        padded = np.pad(stored, ((0, -h % th), (0, -w % tw)), mode="edge")
+        blocks = [imagecodecs.jpeg8_encode(padded[ty:ty + th, tx:tx + tw].reshape(8, 32),
+                                           level=90, bitspersample=12)
+                  for ty in range(0, h, th) for tx in range(0, w, tw)]
+        tags += [(322, "I", tw), (323, "I", th), (324, "I", "offsets"),
+                 (325, "I", [len(b) for b in blocks])]
+        # What libjpeg decodes from each tile is the raw image a reader sees.
+        decoded = np.zeros_like(padded)
+        k = 0
+        for ty in range(0, h, th):
+            for tx in range(0, w, tw):
+                decoded[ty:ty + th, tx:tx + tw] = imagecodecs.jpeg8_decode(blocks[k]).reshape(16, 16)
+                k += 1
+        raw = decoded[:h, :w].astype(np.float64)
     elif layout == "jxl-tiles":
         # DNG 1.7's JPEG XL: 16 x 16 tiles, lossless, at `stored_bits` bits
         # per sample (libjxl through imagecodecs).
@@ -289,6 +312,15 @@ def bayer(name, pattern, black, white, neutral, h=32, w=48, active=None, repeat=
                  (325, "I", [len(b) for b in blocks])]
     (OUT / f"{name}.dng").write_bytes(tiff(tags, blocks))
     full = np.clip((raw - blk) / (white - blk) * wb[col], 0.0, 1.0)
+    if layout == "dct12-tiles":
+        try:
+            theirs, top, left = libraw_bayer(name)
+            print(f"{name}: max |libjpeg definition - LibRaw| = "
+                  f"{float(np.abs(full[top:top + theirs.shape[0], left:left + theirs.shape[1]] - theirs).max()):.2e}")
+        except Exception as e:
+            print(f"{name}: LibRaw does not read it ({e})")
+        save(name, full)
+        return
     if layout == "jxl-tiles":
         # LibRaw reads JPEG XL DNGs only when built with libjxl: the stored
         # values are checked against imagecodecs' decode instead.
@@ -475,6 +507,9 @@ bayer("rggb_jxl_tiles", "RGGB", black=(512, 512, 512, 512), white=16383,
       neutral=(0.5, 1.0, 0.8), layout="jxl-tiles")
 bayer("bad_jxl_10bit", "RGGB", black=(64, 64, 64, 64), white=1023, neutral=(0.5, 1.0, 0.8),
       layout="jxl-tiles", stored_bits=10)
+# 12-bit DCT JPEG tiles in Compression 7 (Blackmagic's lossy modes).
+bayer("gbrg_dct12_tiles", "GBRG", black=(256, 256, 256, 256), white=4095,
+      neutral=(0.5, 1.0, 0.7), layout="dct12-tiles")
 # LinearRaw: three samples per pixel, no mosaic.
 # (One black level for the three samples: with different ones LibRaw folds
 # their ranges into its as-shot balance, cam_mul[c] (white - black[0]) /

@@ -4,7 +4,10 @@
 //! The file is parsed and its raw image decompressed by the `rawler` crate
 //! (uncompressed strips and tiles, lossless JPEG strips and tiles, lossy
 //! JPEG tiles, 8- and 16-bit JPEG XL tiles; also deflate, which no fixture
-//! here tests). It is LGPL-2.1 licensed, so it is an optional dependency behind the `dng` cargo feature (on by
+//! here tests). Compression 7 tiles or strips that hold sequential DCT
+//! JPEG (12-bit, the lossy modes of cinema cameras) are decoded here
+//! ([`super::dct`]) into an uncompressed copy of the file that rawler
+//! reads. It is LGPL-2.1 licensed, so it is an optional dependency behind the `dng` cargo feature (on by
 //! default in the `ipsf` command; see the README on what that means for
 //! redistribution). Without the feature, reading a `.dng` file is an error
 //! that says so. Before rawler sees the file, its TIFF structure is walked
@@ -307,25 +310,26 @@ pub fn read_dng_raw(bytes: &[u8], path: &Path, limits: &Limits) -> Result<DngRaw
     // entries; the DNG specification maps each stored value to its entry.
     // So the table's tag is renamed (to a tag no reader knows) in a copy
     // that rawler decodes, and the exact lookup is done here.
-    let table = images
-        .iter()
-        .find(|im| im.main)
-        .and_then(|im| im.linearization.clone());
-    let patched;
-    let to_decode = match &table {
-        Some((entry, _)) => {
-            let mut copy = bytes.to_vec();
-            let renamed = if bytes.starts_with(b"II") {
-                UNKNOWN_TAG.to_le_bytes()
-            } else {
-                UNKNOWN_TAG.to_be_bytes()
-            };
-            copy[*entry..*entry + 2].copy_from_slice(&renamed);
-            patched = copy;
-            &patched[..]
-        }
-        None => bytes,
-    };
+    let main = images.iter().find(|im| im.main);
+    let table = main.and_then(|im| im.linearization.clone());
+    let dct = main.and_then(|im| im.dct.as_ref());
+    let le = bytes.starts_with(b"II");
+    let mut copy = None;
+    if let Some((entry, _)) = &table {
+        let renamed = if le {
+            UNKNOWN_TAG.to_le_bytes()
+        } else {
+            UNKNOWN_TAG.to_be_bytes()
+        };
+        let c = copy.get_or_insert_with(|| bytes.to_vec());
+        c[*entry..*entry + 2].copy_from_slice(&renamed);
+    }
+    if let Some(layout) = dct {
+        let c = copy.get_or_insert_with(|| bytes.to_vec());
+        decode_dct_blocks(c, layout, le)
+            .map_err(|m| fmt(format!("not a readable DNG file: {m}")))?;
+    }
+    let to_decode = copy.as_deref().unwrap_or(bytes);
     let src = RawSource::new_from_slice(to_decode);
     let params = RawDecodeParams::default();
     let mut raw = quiet_panics(|| rawler::decode(&src, &params))
@@ -404,7 +408,12 @@ pub fn read_dng_raw(bytes: &[u8], path: &Path, limits: &Limits) -> Result<DngRaw
             bl.levels.get(i).map_or(0.0, |r| r.as_f32())
         }
     };
-    let white = raw.whitelevel.0.first().copied().unwrap_or(u16::MAX as u32) as f32;
+    let white = match dct {
+        // The copy's samples are 16-bit: without a WhiteLevel tag the
+        // default is the file's own depth's.
+        Some(l) if !l.has_white_level => ((1u64 << l.bits.min(16)) - 1) as f32,
+        _ => raw.whitelevel.0.first().copied().unwrap_or(u16::MAX as u32) as f32,
+    };
     let neutral_wb = raw.wb_coeffs;
     let mut wb = [1.0f32; 3];
     if neutral_wb[..3].iter().all(|v| v.is_finite() && *v > 0.0) {
@@ -538,6 +547,123 @@ struct IfdImage {
     /// The LinearizationTable entry: its offset in the file (of the
     /// 12-byte entry) and its values.
     linearization: Option<(usize, Vec<u16>)>,
+    /// Compression 7 holding sequential DCT JPEG tiles or strips (lossy
+    /// cinema-camera modes) instead of lossless ones: what decoding them
+    /// here needs.
+    dct: Option<DctLayout>,
+}
+
+/// Where a DNG's DCT JPEG tiles or strips and the tags that describe them
+/// are: [`decode_dct_blocks`] decodes the blocks and writes a copy of the
+/// file with them uncompressed, for rawler.
+#[cfg(feature = "dng")]
+#[derive(Debug)]
+struct DctLayout {
+    /// `(offset, length)` of each tile or strip.
+    blocks: Vec<(usize, usize)>,
+    /// Samples each tile or strip holds.
+    block_samples: u64,
+    /// File offsets of the 12-byte entries of BitsPerSample, Compression,
+    /// the tile or strip offsets and their byte counts.
+    bits_entry: usize,
+    compression_entry: usize,
+    offsets_entry: usize,
+    counts_entry: usize,
+    /// BitsPerSample as the file gives it (the default white level is
+    /// `2^bits - 1` when there is no WhiteLevel tag).
+    bits: u32,
+    has_white_level: bool,
+}
+
+/// Decodes the DCT JPEG tiles or strips of `layout` ([`super::dct::decode`])
+/// and makes `file` (a copy of the DNG) describe them uncompressed: the
+/// decoded samples, 16 bits each in the file's byte order and in the order
+/// the frame gives them (a tile's frame need not have the tile's shape,
+/// only its count of samples), are appended; the offsets and byte counts
+/// become LONG arrays pointing at them; Compression becomes 1 and
+/// BitsPerSample 16 (the default white level is kept by the caller).
+///
+/// # Errors
+/// A one-line message for a block that does not decode or whose frame does
+/// not hold its tile's or strip's count of samples.
+#[cfg(feature = "dng")]
+fn decode_dct_blocks(
+    file: &mut Vec<u8>,
+    layout: &DctLayout,
+    le: bool,
+) -> std::result::Result<(), String> {
+    let u16b = |v: u16| if le { v.to_le_bytes() } else { v.to_be_bytes() };
+    let u32b = |v: u32| if le { v.to_le_bytes() } else { v.to_be_bytes() };
+    let offset =
+        |n: usize| u32::try_from(n).map_err(|_| "the decoded file exceeds 4 GB".to_string());
+    let mut at = Vec::with_capacity(layout.blocks.len());
+    let mut len = Vec::with_capacity(layout.blocks.len());
+    for (i, &(o, n)) in layout.blocks.iter().enumerate() {
+        let frame = super::dct::decode(&file[o..o + n], layout.block_samples)
+            .map_err(|m| format!("DCT JPEG tile or strip {i}: {m}"))?;
+        if frame.samples.len() as u64 != layout.block_samples {
+            return Err(format!(
+                "DCT JPEG tile or strip {i} holds {} samples, its tile or strip {}",
+                frame.samples.len(),
+                layout.block_samples
+            ));
+        }
+        if file.len() % 2 == 1 {
+            file.push(0);
+        }
+        at.push(offset(file.len())?);
+        len.push(offset(2 * frame.samples.len())?);
+        for v in frame.samples {
+            file.extend_from_slice(&u16b(v));
+        }
+    }
+    // An entry's value: inline when it fits in 4 bytes, else a new array.
+    let set_longs = |file: &mut Vec<u8>, entry: usize, values: &[u32]| {
+        file[entry + 2..entry + 4].copy_from_slice(&u16b(4));
+        let count = u32::try_from(values.len()).map_err(|_| "too many blocks".to_string())?;
+        file[entry + 4..entry + 8].copy_from_slice(&u32b(count));
+        if values.len() == 1 {
+            file[entry + 8..entry + 12].copy_from_slice(&u32b(values[0]));
+        } else {
+            let array = offset(file.len())?;
+            for &v in values {
+                file.extend_from_slice(&u32b(v));
+            }
+            file[entry + 8..entry + 12].copy_from_slice(&u32b(array));
+        }
+        Ok::<(), String>(())
+    };
+    set_longs(file, layout.offsets_entry, &at)?;
+    set_longs(file, layout.counts_entry, &len)?;
+    // Compression 1 (SHORT, inline); BitsPerSample 16 for every sample.
+    let c = layout.compression_entry;
+    file[c + 2..c + 4].copy_from_slice(&u16b(3));
+    file[c + 4..c + 8].copy_from_slice(&u32b(1));
+    file[c + 8..c + 12].copy_from_slice(&[u16b(1), [0, 0]].concat());
+    let e = layout.bits_entry;
+    if e != 0 {
+        let read_u32 = |s: &[u8]| {
+            let a = [s[0], s[1], s[2], s[3]];
+            if le {
+                u32::from_le_bytes(a)
+            } else {
+                u32::from_be_bytes(a)
+            }
+        };
+        let count = read_u32(&file[e + 4..e + 8]) as usize;
+        let sixteens: Vec<u8> = (0..count).flat_map(|_| u16b(16)).collect();
+        file[e + 2..e + 4].copy_from_slice(&u16b(3));
+        if sixteens.len() <= 4 {
+            let mut v = sixteens;
+            v.resize(4, 0);
+            file[e + 8..e + 12].copy_from_slice(&v);
+        } else {
+            let array = offset(file.len())?;
+            file.extend_from_slice(&sixteens);
+            file[e + 8..e + 12].copy_from_slice(&u32b(array));
+        }
+    }
+    Ok(())
 }
 
 /// The tag a LinearizationTable is renamed to before rawler decodes the
@@ -613,6 +739,11 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
         }
         let (mut w, mut h, mut spp, mut subfile, mut compression) = (None, None, 1, 0, 1);
         let (mut tw, mut th, mut rows_per_strip, mut cfa_dim) = (None, None, None, None);
+        // Entry offsets of BitsPerSample, Compression, block offsets and
+        // counts; BitsPerSample; whether WhiteLevel is given.
+        let (mut bits_entry, mut compression_entry, mut offsets_entry, mut counts_entry) =
+            (0, 0, 0, 0);
+        let (mut bits, mut has_white_level) = (16, false);
         // (type, data offset, count) of the offsets and byte counts.
         let (mut offsets, mut counts) = (None, None);
         let mut linearization = None;
@@ -650,12 +781,26 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                 257 => h = Some(first()?),
                 277 => spp = first()?,
                 254 => subfile = first()?,
-                259 => compression = first()?,
+                259 => {
+                    compression = first()?;
+                    compression_entry = e;
+                }
                 278 => rows_per_strip = Some(first()?),
                 322 => tw = Some(first()?),
                 323 => th = Some(first()?),
-                273 | 324 => offsets = Some((typ, data, count)),
-                279 | 325 => counts = Some((typ, data, count)),
+                273 | 324 => {
+                    offsets = Some((typ, data, count));
+                    offsets_entry = e;
+                }
+                279 | 325 => {
+                    counts = Some((typ, data, count));
+                    counts_entry = e;
+                }
+                258 => {
+                    bits = first()?;
+                    bits_entry = e;
+                }
+                50717 => has_white_level = true,
                 // CFARepeatPatternDim: rows, columns.
                 // LinearizationTable: at most 65536 SHORTs (a table for
                 // every 16-bit stored value).
@@ -702,6 +847,7 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                 }
             };
             let mut block_error = None;
+            let mut dct = None;
             if let (Some((ot, od, oc)), Some((ct, cd, cc))) = (offsets, counts) {
                 if oc != cc || oc > MAX_BLOCKS || oc < blocks {
                     block_error = Some(format!(
@@ -729,7 +875,10 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                     34892 => Some((BASELINE_SOF, "lossy")),
                     _ => None,
                 } {
-                    // JPEG: each block's frame within its block.
+                    // JPEG: each block's frame within its block. Compression
+                    // 7 may hold sequential DCT streams (lossy cinema-camera
+                    // modes): decoded here, not by rawler.
+                    let mut dct_blocks = Vec::new();
                     for i in 0..oc {
                         let at = value_at(ot, od, i).ok_or_else(truncated)? as usize;
                         let len = value_at(ct, cd, i).ok_or_else(truncated)? as usize;
@@ -737,7 +886,18 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                             block_error = Some(format!("tile or strip {i} lies past the end"));
                             break;
                         };
-                        match jpeg_frame(block, sof) {
+                        let frame = match jpeg_frame(block, sof) {
+                            None if compression == 7 && (i == 0 || !dct_blocks.is_empty()) => {
+                                let px = jpeg_frame(block, DCT_SOF);
+                                if px.is_some() {
+                                    dct_blocks.push((at, len));
+                                }
+                                px
+                            }
+                            px if dct_blocks.is_empty() => px,
+                            _ => None,
+                        };
+                        match frame {
                             Some(px) if px <= block_px * u64::from(spp) => {}
                             Some(px) => {
                                 block_error = Some(format!(
@@ -754,6 +914,18 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                             }
                         }
                     }
+                    if block_error.is_none() && !dct_blocks.is_empty() {
+                        dct = Some(DctLayout {
+                            blocks: dct_blocks,
+                            block_samples: block_px * u64::from(spp),
+                            bits_entry,
+                            compression_entry,
+                            offsets_entry,
+                            counts_entry,
+                            bits,
+                            has_white_level,
+                        });
+                    }
                 }
             }
             images.push(IfdImage {
@@ -765,6 +937,7 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                 cfa_dim,
                 block_error,
                 linearization,
+                dct,
             });
         }
         pending.push(u32_at(off + 2 + 12 * n).ok_or_else(truncated)? as usize);
@@ -816,6 +989,11 @@ fn jxl_block(block: &[u8], holds: u64) -> std::result::Result<(), String> {
 /// as DNG's Compression 7 holds them.
 #[cfg(feature = "dng")]
 const LOSSLESS_SOF: &[u8] = &[0xC3];
+
+/// The frame header markers of the sequential DCT JPEG streams Compression 7
+/// may hold instead of lossless ones ([`super::dct`]).
+#[cfg(feature = "dng")]
+const DCT_SOF: &[u8] = &[0xC0, 0xC1];
 
 /// The frame header markers of the DCT JPEG streams a lossy DNG
 /// (Compression 34892) holds: baseline, extended sequential and progressive

@@ -347,6 +347,23 @@ fn lossy_dng_matches_libjpeg_within_its_rounding() {
     }
 }
 
+/// 12-bit extended-sequential DCT JPEG tiles in Compression 7 (the lossy
+/// modes of cinema cameras; each 16 x 16 tile one frame of 8 lines of 32
+/// samples, written by libjpeg-turbo through imagecodecs at quality 90):
+/// the photosites within one 12-bit level of libjpeg-turbo's decode of
+/// each tile (its integer IDCT against the decoder's f64 one), scaled by
+/// the levels and white balance: 1 / (4095 - 256) x 2.0 = 5.2e-4. LibRaw
+/// 0.22.2 reads such a file as lossless and is wrong by up to 1.0.
+#[test]
+fn twelve_bit_dct_tiles_match_libjpeg_within_one_level() {
+    let m = mosaic("gbrg_dct12_tiles");
+    assert_eq!((m.cfa, m.white), (Cfa::Gbrg, 4095.0));
+    let worst = worst_difference("gbrg_dct12_tiles", m.data.shape(), m.data.iter());
+    eprintln!("gbrg_dct12_tiles: largest difference {worst:.2e}");
+    let one_level = 1.0 / (4095.0 - 256.0) * 2.0;
+    assert!(worst <= one_level + 1e-6, "{worst}");
+}
+
 /// JPEG XL tiles (DNG 1.7) at 10 bits per sample, as recent phones write
 /// them (written by libjxl through imagecodecs, tools/dng_fixtures.py), are
 /// refused by name before rawler's decoder, which renders 8- and 16-bit
