@@ -7,11 +7,12 @@ the files are committed):
 
     python3 tools/jpeg_fixtures.py
 
-The images are made of flat 8 x 8 blocks (one level per block, aligned to
-the JPEG block grid), written at quality 100 without chroma subsampling,
-so every block is a DC coefficient only and any conforming decoder gives
-back the same levels; `NAME.expected.npy` holds Pillow's decoded levels
-(uint8, (H, W) or (H, W, 3)).
+The first images are made of flat 8 x 8 blocks (one level per block,
+aligned to the JPEG block grid), written at quality 100 without chroma
+subsampling, so every block is a DC coefficient only and any conforming
+decoder gives back the same levels; the `colour_*` ones are photograph-like
+at quality 90 with chroma subsampling. `NAME.expected.npy` holds Pillow's
+decoded levels (uint8, (H, W) or (H, W, 3)).
 """
 import pathlib
 
@@ -37,5 +38,18 @@ y, x = np.mgrid[0:32, 0:48]
 ramp = ((x * 5 + y * 3) % 256).astype(np.uint8)
 Image.fromarray(ramp, mode="L").save(OUT / "ramp_progressive.jpg", quality=95, progressive=True)
 np.save(OUT / "ramp_progressive.expected.npy", np.asarray(Image.open(OUT / "ramp_progressive.jpg")))
+# Photograph-like colour (smooth colour waves and noise) at quality 90 with
+# chroma 4:2:0, 4:2:2 and 4:4:4, odd sizes (partial blocks and MCUs at the
+# right and bottom edges), one with restart intervals: what libjpeg-turbo
+# (islow IDCT, fancy upsampling, its YCbCr conversion) decodes them to.
+y, x = np.mgrid[0:53, 0:77]
+wave = np.stack([128 + 100 * np.sin(x / 7.0) * np.cos(y / 11.0),
+                 128 + 90 * np.cos((x + y) / 9.0), 120 + 80 * np.sin(y / 5.0)], -1)
+photo = np.clip(wave + rng.normal(0, 12, wave.shape), 0, 255).astype(np.uint8)
+for name, sub, extra in (("colour_420", 2, {}), ("colour_422", 1, {}),
+                         ("colour_444", 0, {}), ("colour_420_restarts", 2, {"restart_marker_blocks": 3})):
+    Image.fromarray(photo, mode="RGB").save(OUT / f"{name}.jpg", quality=90, subsampling=sub,
+                                            **extra)
+    np.save(OUT / f"{name}.expected.npy", np.asarray(Image.open(OUT / f"{name}.jpg")))
 import PIL
 print("Pillow", PIL.__version__, "wrote", sorted(p.name for p in OUT.iterdir()))

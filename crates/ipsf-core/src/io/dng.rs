@@ -6,8 +6,8 @@
 //! JPEG tiles, 8- and 16-bit JPEG XL tiles; also deflate, which no fixture
 //! here tests). Compression 7 tiles or strips that hold sequential DCT
 //! JPEG (12-bit, the lossy modes of cinema cameras) are decoded here
-//! ([`super::dct`]) into an uncompressed copy of the file that rawler
-//! reads. It is LGPL-2.1 licensed, so it is an optional dependency behind the `dng` cargo feature (on by
+//! ([`super::dct`], libjpeg-turbo's arithmetic) into an uncompressed copy
+//! of the file that rawler reads. It is LGPL-2.1 licensed, so it is an optional dependency behind the `dng` cargo feature (on by
 //! default in the `ipsf` command; see the README on what that means for
 //! redistribution). Without the feature, reading a `.dng` file is an error
 //! that says so. Before rawler sees the file, its TIFF structure is walked
@@ -49,10 +49,10 @@
 //! are accepted; X-Trans and other filter arrays and other sample counts
 //! are refused with one-line errors that name them. Lossy DNG (Compression
 //! 34892: 8-bit baseline JPEG tiles of a LinearRaw image, as Adobe's
-//! converter writes them, in a SubIFD) is decoded by rawler with the `image`
-//! crate's JPEG decoder; its IDCT and chroma upsampling round as libjpeg's
-//! do to within one 8-bit level (4:4:4) or two (4:2:0), before the
-//! LinearizationTable.
+//! converter writes them, in a SubIFD) has its sequential tiles decoded
+//! here as libjpeg-turbo decodes them ([`super::dct::decode_rgb8`]) into
+//! the uncompressed copy rawler reads (progressive tiles are left to
+//! rawler and the `image` crate, one or two 8-bit levels from libjpeg).
 
 use std::path::Path;
 
@@ -559,6 +559,10 @@ struct IfdImage {
 #[cfg(feature = "dng")]
 #[derive(Debug)]
 struct DctLayout {
+    /// Compression 34892: 8-bit baseline JPEG of YCbCr colour (or grey),
+    /// decoded to RGB as libjpeg does ([`super::dct::decode_rgb8`]);
+    /// otherwise Compression 7's raw components ([`super::dct::decode`]).
+    lossy: bool,
     /// `(offset, length)` of each tile or strip.
     blocks: Vec<(usize, usize)>,
     /// Samples each tile or strip holds.
@@ -599,12 +603,18 @@ fn decode_dct_blocks(
     let mut at = Vec::with_capacity(layout.blocks.len());
     let mut len = Vec::with_capacity(layout.blocks.len());
     for (i, &(o, n)) in layout.blocks.iter().enumerate() {
-        let frame = super::dct::decode(&file[o..o + n], layout.block_samples)
-            .map_err(|m| format!("DCT JPEG tile or strip {i}: {m}"))?;
-        if frame.samples.len() as u64 != layout.block_samples {
+        let block = &file[o..o + n];
+        let samples: Vec<u16> = if layout.lossy {
+            super::dct::decode_rgb8(block, layout.block_samples)
+                .map(|(_, _, _, v)| v.into_iter().map(u16::from).collect())
+        } else {
+            super::dct::decode(block, layout.block_samples).map(|f| f.samples)
+        }
+        .map_err(|m| format!("DCT JPEG tile or strip {i}: {m}"))?;
+        if samples.len() as u64 != layout.block_samples {
             return Err(format!(
                 "DCT JPEG tile or strip {i} holds {} samples, its tile or strip {}",
-                frame.samples.len(),
+                samples.len(),
                 layout.block_samples
             ));
         }
@@ -612,8 +622,8 @@ fn decode_dct_blocks(
             file.push(0);
         }
         at.push(offset(file.len())?);
-        len.push(offset(2 * frame.samples.len())?);
-        for v in frame.samples {
+        len.push(offset(2 * samples.len())?);
+        for v in samples {
             file.extend_from_slice(&u16b(v));
         }
     }
@@ -894,6 +904,16 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                                 }
                                 px
                             }
+                            px if compression == 34892 => {
+                                // Sequential 8-bit tiles are decoded here as
+                                // libjpeg decodes them; others by rawler.
+                                let ours =
+                                    super::dct::probe(block).is_some_and(|p| p.is_rgb8_supported());
+                                if ours {
+                                    dct_blocks.push((at, len));
+                                }
+                                px
+                            }
                             px if dct_blocks.is_empty() => px,
                             _ => None,
                         };
@@ -914,8 +934,11 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                             }
                         }
                     }
-                    if block_error.is_none() && !dct_blocks.is_empty() {
+                    let all = dct_blocks.len() as u64 == oc;
+                    if block_error.is_none() && !dct_blocks.is_empty() && (compression == 7 || all)
+                    {
                         dct = Some(DctLayout {
+                            lossy: compression == 34892,
                             blocks: dct_blocks,
                             block_samples: block_px * u64::from(spp),
                             bits_entry,

@@ -36,7 +36,6 @@
 //! [`Error::TooLarge`]; failed reads and writes are [`Error::Io`].
 
 mod atomic;
-#[cfg(feature = "dng")]
 mod dct;
 pub mod dng;
 pub mod npy;

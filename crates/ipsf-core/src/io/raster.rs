@@ -108,7 +108,25 @@ pub(crate) fn decode_png(r: impl BufRead + Seek, path: &Path, limits: &Limits) -
 /// CMYK and YCCK are converted to RGB by the decoder). `path` only names
 /// the source in errors. The header's size is checked against `limits`
 /// before the pixels are decoded.
-pub(crate) fn decode_jpeg(r: impl BufRead + Seek, path: &Path, limits: &Limits) -> Result<Image> {
+pub(crate) fn decode_jpeg(
+    mut r: impl BufRead + Seek,
+    path: &Path,
+    limits: &Limits,
+) -> Result<Image> {
+    // Sequential 8-bit grey and YCbCr streams (nearly every camera and
+    // phone JPEG) are decoded as libjpeg-turbo decodes them (super::dct);
+    // progressive, CMYK and other streams by the `image` crate.
+    let mut bytes = Vec::new();
+    r.read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
+    if let Some(p) = super::dct::probe(&bytes).filter(super::dct::Probe::is_rgb8_supported) {
+        check_pixels(path, u64::from(p.width), u64::from(p.height), limits)?;
+        let (w, h, c, samples) = super::dct::decode_rgb8(&bytes, limits.max_pixels)
+            .map_err(|m| Error::format(path, format!("corrupt JPEG data: {m}")))?;
+        return Ok(Image::from_planes(deinterleave(
+            &samples, w, h, c, c, scale8,
+        )));
+    }
+    let r = std::io::Cursor::new(bytes);
     // The decoder's messages may span lines; an error is one line.
     let line = |e: image::ImageError| e.to_string().replace('\n', " ");
     let dec = image::codecs::jpeg::JpegDecoder::new(r)

@@ -318,14 +318,14 @@ fn with_short_tag(mut bytes: Vec<u8>, tag: u16, value: u16) -> Vec<u8> {
 /// Lossy DNG (Compression 34892, 8-bit baseline JPEG tiles of a LinearRaw
 /// image in the SubIFD of a preview, LinearizationTable to 16 bits, chroma
 /// 4:4:4 and 4:2:0): the values the DNG definitions give to the samples
-/// libjpeg (Pillow) decodes from each tile, which LibRaw's agree with to
-/// 1.4e-2 and 1.7e-2 (one and two 8-bit levels at the table's steepest).
-/// Here within one 8-bit level (4:4:4) and two (4:2:0: the chroma
-/// upsampling is not libjpeg's) at the table's steepest point, times the
-/// white balance; measured 1.07e-2 and 2.44e-2.
+/// libjpeg-turbo (Pillow) decodes from each tile, to f32 rounding (the
+/// tiles are decoded by io::dct, which follows libjpeg-turbo's arithmetic;
+/// the `image` crate's decoder, rawler's, was 1.07e-2 and 2.44e-2 away).
+/// LibRaw's values are 1.4e-2 and 1.7e-2 from them (one and two 8-bit
+/// levels at the table's steepest point, times the white balance).
 #[test]
-fn lossy_dng_matches_libjpeg_within_its_rounding() {
-    for (name, levels) in [("lossy_linear_raw", 1.0), ("lossy_linear_raw_420", 2.0)] {
+fn lossy_dng_matches_libjpeg() {
+    for name in ["lossy_linear_raw", "lossy_linear_raw_420"] {
         let p = data(&format!("{name}.dng"));
         let raw = read_dng_raw(&std::fs::read(&p).unwrap(), &p, &Limits::default()).unwrap();
         let DngRaw::Linear(l) = raw else {
@@ -339,29 +339,24 @@ fn lossy_dng_matches_libjpeg_within_its_rounding() {
             .collect();
         let worst = worst_difference(name, &[h, w, 3], v.iter());
         eprintln!("{name}: largest difference {worst:.2e}");
-        // 65535 (1 - (254/255)^2.2) / 65535 = 0.0086 per level at the top of
-        // the table, times the largest white-balance factor (1.67, 2.0).
-        let wb_max = f64::from(l.wb.iter().copied().fold(0.0f32, f32::max));
-        let level = 1.0 - (254.0f64 / 255.0).powf(2.2);
-        assert!(worst <= levels * level * wb_max + 1e-6, "{name}: {worst}");
+        assert!(worst < 1e-6, "{name}: {worst}");
     }
 }
 
 /// 12-bit extended-sequential DCT JPEG tiles in Compression 7 (the lossy
 /// modes of cinema cameras; each 16 x 16 tile one frame of 8 lines of 32
 /// samples, written by libjpeg-turbo through imagecodecs at quality 90):
-/// the photosites within one 12-bit level of libjpeg-turbo's decode of
-/// each tile (its integer IDCT against the decoder's f64 one), scaled by
-/// the levels and white balance: 1 / (4095 - 256) x 2.0 = 5.2e-4. LibRaw
-/// 0.22.2 reads such a file as lossless and is wrong by up to 1.0.
+/// the photosites libjpeg-turbo decodes from each tile, scaled by the
+/// levels and white balance, to f32 rounding (io::dct follows its 12-bit
+/// islow IDCT; with an f64 IDCT they were one level, 5.2e-4, apart).
+/// LibRaw 0.22.2 reads such a file as lossless and is wrong by up to 1.0.
 #[test]
-fn twelve_bit_dct_tiles_match_libjpeg_within_one_level() {
+fn twelve_bit_dct_tiles_match_libjpeg() {
     let m = mosaic("gbrg_dct12_tiles");
     assert_eq!((m.cfa, m.white), (Cfa::Gbrg, 4095.0));
     let worst = worst_difference("gbrg_dct12_tiles", m.data.shape(), m.data.iter());
     eprintln!("gbrg_dct12_tiles: largest difference {worst:.2e}");
-    let one_level = 1.0 / (4095.0 - 256.0) * 2.0;
-    assert!(worst <= one_level + 1e-6, "{worst}");
+    assert!(worst < 1e-6, "{worst}");
 }
 
 /// JPEG XL tiles (DNG 1.7) at 10 bits per sample, as recent phones write

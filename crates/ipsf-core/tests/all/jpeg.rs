@@ -60,9 +60,26 @@ fn grey_flat_blocks_decode_exactly() {
 }
 
 #[test]
-fn colour_flat_blocks_match_libjpeg_within_one_level() {
-    // YCbCr -> RGB rounding differs between decoders by at most one level.
-    check("colour", 1.0 + 1e-3);
+fn colour_flat_blocks_decode_as_libjpeg_does() {
+    // The sequential decoder follows libjpeg-turbo's arithmetic (io::dct).
+    check("colour", 1e-3);
+}
+
+/// Photograph-like colour at quality 90, 77 x 53 px (partial blocks and
+/// MCUs), chroma 4:2:0 (also with restart markers every 3 MCUs), 4:2:2 and
+/// 4:4:4: every value as libjpeg-turbo (Pillow) decodes it, to the level
+/// (the `image` crate's decoder was up to 4 levels away, 10.6 % of the
+/// 4:2:0 values by more than one).
+#[test]
+fn subsampled_colour_decodes_as_libjpeg_does() {
+    for name in [
+        "colour_420",
+        "colour_420_restarts",
+        "colour_422",
+        "colour_444",
+    ] {
+        check(name, 1e-3);
+    }
 }
 
 #[test]
