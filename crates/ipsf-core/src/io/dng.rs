@@ -1076,20 +1076,12 @@ fn one_line(e: &impl std::fmt::Display) -> String {
     s.lines().next().unwrap_or("").trim().to_string()
 }
 
-/// Runs `f` with the panic message printer silenced. rawler catches its
-/// decoders' panics (malformed files) and returns them as errors, but the
-/// default panic hook would still print a message; a corrupt file must give
-/// one line. Calls are serialised so the hook is restored correctly.
+/// Runs `f` with the panic message printer silenced ([`super::quiet_catch`]),
+/// passing a panic on: rawler catches its decoders' panics (malformed
+/// files) and returns them as errors, and a corrupt file must give one line.
 #[cfg(feature = "dng")]
 fn quiet_panics<T>(f: impl FnOnce() -> T) -> T {
-    use std::sync::Mutex;
-    static LOCK: Mutex<()> = Mutex::new(());
-    let _guard = LOCK.lock().unwrap_or_else(|p| p.into_inner());
-    let previous = std::panic::take_hook();
-    std::panic::set_hook(Box::new(|_| {}));
-    let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
-    std::panic::set_hook(previous);
-    out.unwrap_or_else(|p| std::panic::resume_unwind(p))
+    super::quiet_catch(f).unwrap_or_else(|p| std::panic::resume_unwind(p))
 }
 
 #[cfg(test)]

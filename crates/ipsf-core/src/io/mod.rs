@@ -269,6 +269,22 @@ pub fn read_decoded(path: impl AsRef<Path>, limits: &Limits) -> Result<Decoded> 
     })
 }
 
+/// Runs `f` with the panic hook silenced and catches a panic in it: for
+/// third-party decoders that may panic on malformed input (rawler catches
+/// its own; the `image` crate's JPEG decoder, zune-jpeg 0.5, panics in its
+/// IDCT on some sampling layouts), so that a corrupt file gives one line.
+/// Calls are serialised so the hook is restored correctly.
+fn quiet_catch<T>(f: impl FnOnce() -> T) -> std::thread::Result<T> {
+    use std::sync::Mutex;
+    static LOCK: Mutex<()> = Mutex::new(());
+    let _guard = LOCK.lock().unwrap_or_else(|p| p.into_inner());
+    let previous = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    std::panic::set_hook(previous);
+    out
+}
+
 /// Decodes an image held in memory; `name` only labels errors. This is
 /// [`read_image`] without the file system (used by the fuzz tests).
 ///

@@ -133,7 +133,13 @@ pub(crate) fn decode_jpeg(
         .map_err(|e| Error::format(path, format!("not a readable JPEG file: {}", line(e))))?;
     let (w, h) = dec.dimensions();
     check_pixels(path, u64::from(w), u64::from(h), limits)?;
-    let img = DynamicImage::from_decoder(dec)
+    let img = super::quiet_catch(|| DynamicImage::from_decoder(dec))
+        .map_err(|_| {
+            Error::format(
+                path,
+                "corrupt JPEG data: the image crate's decoder stopped on it (a panic)",
+            )
+        })?
         .map_err(|e| Error::format(path, format!("corrupt JPEG data: {}", line(e))))?;
     let (w, h) = (w as usize, h as usize);
     let planes = match img {

@@ -87,6 +87,24 @@ fn progressive_ramp_matches_libjpeg_within_one_level() {
     check("ramp_progressive", 1.0 + 1e-3);
 }
 
+/// A 40 x 24 baseline JPEG whose chroma is sampled 2 x 1 above its luma,
+/// found by the `jpeg` fuzz target: the `image` crate's decoder (zune-jpeg
+/// 0.5.15) panics in its IDCT on it. The reader gives one line instead.
+#[test]
+fn a_decoder_panic_is_a_one_line_error() {
+    let p = data("bad_zune_idct_panic.jpg");
+    match read_image(&p, &Limits::default()) {
+        Ok(img) => assert_eq!(img.dim(), (24, 40)),
+        Err(e) => {
+            let m = e.to_string();
+            assert!(
+                matches!(e, Error::Format { .. }) && !m.contains('\n'),
+                "{m}"
+            );
+        }
+    }
+}
+
 #[test]
 fn extensions_pick_jpeg() {
     assert_eq!(ImageFormat::from_path("a.JPG").unwrap(), ImageFormat::Jpeg);
