@@ -75,14 +75,26 @@ pub fn estimate(
             None,
         );
     }
-    let model = fit.model;
+    modelled(plane, fit.model, &fit.model, true)
+}
+
+/// The noise of a channel under the curve `model` (the solve's sigma is its
+/// RMS sigma over `plane`, the range its sigma at the 1st and 99th
+/// percentiles), reporting the full well and read noise of `reported` (the
+/// model itself, or the photosites' behind a demosaiced channel).
+fn modelled(
+    plane: &Plane,
+    model: PoissonGaussian,
+    reported: &PoissonGaussian,
+    estimated: bool,
+) -> (ChannelNoise, Option<PoissonGaussian>) {
     let (lo, hi) = signal_percentiles(plane);
     (
         ChannelNoise {
             sigma: model.rms_sigma(plane),
-            estimated: true,
-            full_well_e: Some(model.full_well_e()),
-            read_noise: Some(model.read_noise()),
+            estimated,
+            full_well_e: Some(reported.full_well_e()),
+            read_noise: Some(reported.read_noise()),
             sigma_range: Some((model.sigma_at(lo), model.sigma_at(hi))),
         },
         Some(model),
@@ -182,20 +194,7 @@ pub fn estimate_photo(photo: &Photo) -> Vec<(ChannelNoise, Option<PoissonGaussia
     planes
         .iter()
         .enumerate()
-        .map(|(c, plane)| {
-            let model = demosaiced_model(&sites, &gains[c]);
-            let (lo, hi) = signal_percentiles(plane);
-            (
-                ChannelNoise {
-                    sigma: model.rms_sigma(plane),
-                    estimated: true,
-                    full_well_e: Some(sites[c].full_well_e()),
-                    read_noise: Some(sites[c].read_noise()),
-                    sigma_range: Some((model.sigma_at(lo), model.sigma_at(hi))),
-                },
-                Some(model),
-            )
-        })
+        .map(|(c, plane)| modelled(plane, demosaiced_model(&sites, &gains[c]), &sites[c], true))
         .collect()
 }
 
@@ -235,17 +234,7 @@ pub fn given_photo(
                 Some(g) => demosaiced_model(&sites, &g[c]),
                 None => site,
             };
-            let (lo, hi) = signal_percentiles(plane);
-            (
-                ChannelNoise {
-                    sigma: model.rms_sigma(plane),
-                    estimated: false,
-                    full_well_e: Some(site.full_well_e()),
-                    read_noise: Some(site.read_noise()),
-                    sigma_range: Some((model.sigma_at(lo), model.sigma_at(hi))),
-                },
-                Some(model),
-            )
+            modelled(plane, model, &site, false)
         })
         .collect()
 }

@@ -100,23 +100,24 @@ const QUARTIC_ITERATIONS: usize = 8;
 /// Newton iterations for the root (quadratic convergence from `x = |v|`).
 const SHRINK_ITERATIONS: usize = 5;
 
-/// `z` at the threshold of the scaled quartic `U^4 - z U + 2/3` (the `p = 2/3`
-/// threshold `tau = 2 (2 t / 3)^(3/4)` times `t^(-3/4)`).
-fn quartic_threshold_z() -> f64 {
-    2.0 * (2.0f64 / 3.0).powf(0.75)
-}
+/// `z` at the threshold of the scaled quartic `U^4 - z U + 2/3`: the
+/// `p = 2/3` threshold `tau = 2 (2 t / 3)^(3/4)` times `t^(-3/4)`, that is
+/// `2 (2/3)^(3/4)` (a literal: the shrinkage reads it for every value;
+/// checked against the formula by a test).
+const QUARTIC_THRESHOLD_Z: f64 = 1.475_575_892_933_762_1;
 
 /// Spacing in `z` of [`quartic_roots`]: linear interpolation between its
-/// points starts Newton's method within about `1e-5` of the root, so one or
-/// two steps reach the stopping rule (from `cbrt(z)`, three to five).
+/// points starts Newton's method within `2e-4` of the root (relative, the
+/// worst over the table), and 1.2 steps on average reach the stopping rule
+/// (from `cbrt(z)`, 3.2).
 const QUARTIC_TABLE_STEP: f64 = 1.0 / 32.0;
 
 /// Points of [`quartic_roots`]: `z` from the threshold to 64 above it (larger
-/// `z` starts from `cbrt(z)`, within `1e-3` of the root there).
+/// `z` starts from `cbrt(z)`, within `8.4e-4` of the root there).
 const QUARTIC_TABLE_LEN: usize = 2049;
 
 /// `U(z)`, the largest root of `U^4 - z U + 2/3 = 0`, at `z = z_tau + k h`
-/// (`z_tau` = [`quartic_threshold_z`], `h` = [`QUARTIC_TABLE_STEP`]): one
+/// (`z_tau` = [`QUARTIC_THRESHOLD_Z`], `h` = [`QUARTIC_TABLE_STEP`]): one
 /// table for every `t`, since with `u = t^(1/4) U` and `z = |v| t^(-3/4)` the
 /// quartic `u^4 - |v| u + 2 t / 3` of any `t` is this one. Solved once by
 /// Newton's method from `cbrt(z)` to rounding. Above the threshold `4 U^3 > z`
@@ -125,7 +126,7 @@ const QUARTIC_TABLE_LEN: usize = 2049;
 fn quartic_roots() -> &'static [f64] {
     static TABLE: OnceLock<Vec<f64>> = OnceLock::new();
     TABLE.get_or_init(|| {
-        let z_tau = quartic_threshold_z();
+        let z_tau = QUARTIC_THRESHOLD_Z;
         (0..QUARTIC_TABLE_LEN)
             .map(|k| {
                 let z = z_tau + k as f64 * QUARTIC_TABLE_STEP;
@@ -199,7 +200,7 @@ impl Shrink {
             // largest root.
             let z = a * self.inv_scale;
             let table = quartic_roots();
-            let pos = ((z - quartic_threshold_z()) / QUARTIC_TABLE_STEP).max(0.0);
+            let pos = ((z - QUARTIC_THRESHOLD_Z) / QUARTIC_TABLE_STEP).max(0.0);
             let k = pos as usize;
             let mut u = if k + 1 < table.len() {
                 table[k] + (pos - k as f64) * (table[k + 1] - table[k])
@@ -377,6 +378,16 @@ mod tests {
                     "t={t} v={v}: {got} vs {want}"
                 );
             }
+        }
+    }
+
+    /// The table's origin is the threshold of every `t` in scaled units.
+    #[test]
+    fn quartic_threshold_is_the_scaled_threshold() {
+        assert!((QUARTIC_THRESHOLD_Z - 2.0 * (2.0f64 / 3.0).powf(0.75)).abs() < 1e-15);
+        for t in [1.0 / 256.0, 0.1, 1.0] {
+            let tau = Shrink::new(2.0 / 3.0, t).threshold();
+            assert!((tau * t.powf(-0.75) / QUARTIC_THRESHOLD_Z - 1.0).abs() < 1e-12);
         }
     }
 

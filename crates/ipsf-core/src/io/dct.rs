@@ -8,8 +8,9 @@
 //! Written to the standard and to libjpeg-turbo's arithmetic:
 //!
 //! - markers as Annex B defines them (DQT with 8- or 16-bit tables, DHT,
-//!   SOF0 / SOF1, DRI, SOS; restart markers between intervals; APP0 JFIF
-//!   and APP14 Adobe for the colour transform);
+//!   SOF0 / SOF1, DRI, SOS; restart markers between intervals; APP14
+//!   Adobe for the colour transform: three components are YCbCr unless it
+//!   says 0);
 //! - Huffman decoding as F.2.2.3 (canonical codes, `MAXCODE` / `VALPTR`),
 //!   with the stuffed zero byte after every `0xFF` of the entropy-coded data;
 //! - DC differences and AC run-lengths as F.2.2.1 and F.2.2.2 (EXTEND);
@@ -24,18 +25,6 @@
 //!
 //! Streams of other kinds (progressive, arithmetic-coded, CMYK, other
 //! sampling factors) are left to the caller's other decoder ([`probe`]).
-
-/// A decoded frame: `lines x samples_per_line x components` samples,
-/// interleaved by component, in raster order.
-#[derive(Clone, Debug, PartialEq)]
-pub struct DctFrame {
-    /// Bits per sample (the frame's precision, 8 or 12).
-    pub precision: u8,
-    pub lines: usize,
-    pub samples_per_line: usize,
-    pub components: usize,
-    pub samples: Vec<u16>,
-}
 
 /// The zig-zag order of Figure A.6: `ZIGZAG[k]` is the natural (row-major)
 /// index of the `k`-th coefficient in the coded order.
@@ -176,8 +165,8 @@ impl<'a> Bits<'a> {
         })
     }
 
-    /// The position of the next marker after a restart interval, and the
-    /// reader set past it: the rest of the current byte is dropped.
+    /// Moves past the restart marker that ends an interval (the rest of
+    /// the current byte is padding), or fails when there is none.
     fn restart(&mut self) -> Result<(), String> {
         self.n = 0;
         self.past = 0;
@@ -677,14 +666,14 @@ fn decode_scan(
 
 /// Decodes a sequential DCT JPEG stream whose components are all sampled
 /// 1 x 1 (a DNG tile's colour-filter samples), at most `max_samples`
-/// samples: the samples interleaved by component in raster order, the order
-/// in which a DNG tile holds them.
+/// samples: the frame's samples interleaved by component in raster order,
+/// the order in which a DNG tile holds them.
 ///
 /// # Errors
 /// A one-line description of the first thing that is not a sequential
 /// Huffman DCT stream of 8 or 12 bits with 1 x 1 components, or of a
 /// truncated or corrupt one.
-pub fn decode(s: &[u8], max_samples: u64) -> Result<DctFrame, String> {
+pub fn decode(s: &[u8], max_samples: u64) -> Result<Vec<u16>, String> {
     let f = decode_frame(s, max_samples)?;
     if let Some(c) = f.comps.iter().find(|c| c.h != 1 || c.v != 1) {
         return Err(format!(
@@ -702,13 +691,7 @@ pub fn decode(s: &[u8], max_samples: u64) -> Result<DctFrame, String> {
             }
         }
     }
-    Ok(DctFrame {
-        precision: f.precision,
-        lines: f.height,
-        samples_per_line: f.width,
-        components: nf,
-        samples,
-    })
+    Ok(samples)
 }
 
 /// A component's real samples upsampled to the frame's size by libjpeg's
@@ -791,11 +774,11 @@ fn h2v1_row(input: &dyn Fn(usize) -> i32, w: usize, out: &mut [i32]) {
 /// of at most `max_pixels` pixels to grey or RGB samples as libjpeg-turbo
 /// gives them (islow IDCT, fancy upsampling, its YCbCr conversion; three
 /// components are RGB without conversion when an Adobe marker says so):
-/// `(width, height, channels, samples)` interleaved by channel.
+/// `(width, height, planes)`, one row-major plane per channel.
 ///
 /// # Errors
 /// As [`decode`].
-pub fn decode_rgb8(s: &[u8], max_pixels: u64) -> Result<(usize, usize, usize, Vec<u8>), String> {
+pub fn decode_rgb8(s: &[u8], max_pixels: u64) -> Result<(usize, usize, Vec<Vec<u8>>), String> {
     let f = decode_frame(s, max_pixels.saturating_mul(3))?;
     if f.precision != 8 || !matches!(f.comps.len(), 1 | 3) {
         return Err(format!(
@@ -824,18 +807,13 @@ pub fn decode_rgb8(s: &[u8], max_pixels: u64) -> Result<(usize, usize, usize, Ve
         .iter()
         .map(|c| upsample(c, hmax, vmax, w, h))
         .collect();
-    if planes.len() == 1 {
-        return Ok((w, h, 1, planes[0].iter().map(|&v| v as u8).collect()));
+    // Samples are in [0, 255] (the IDCT's range limit, the upsampling's
+    // weighted means).
+    let bytes = |p: &[i32]| p.iter().map(|&v| v as u8).collect::<Vec<u8>>();
+    if planes.len() == 1 || f.adobe_transform == Some(0) {
+        return Ok((w, h, planes.iter().map(|p| bytes(p)).collect()));
     }
-    let mut out = vec![0u8; w * h * 3];
-    if f.adobe_transform == Some(0) {
-        for (p, plane) in planes.iter().enumerate() {
-            for (k, &v) in plane.iter().enumerate() {
-                out[3 * k + p] = v as u8;
-            }
-        }
-        return Ok((w, h, 3, out));
-    }
+    let mut out = vec![vec![0u8; w * h]; 3];
     // libjpeg's ycc_rgb_convert: SCALEBITS 16, FIX(x) = round(x 2^16).
     const ONE_HALF: i64 = 1 << 15;
     let fix = |x: f64| (x * 65536.0 + 0.5) as i64;
@@ -847,9 +825,9 @@ pub fn decode_rgb8(s: &[u8], max_pixels: u64) -> Result<(usize, usize, usize, Ve
         let r = y + ((cr_r * cr + ONE_HALF) >> 16);
         let g = y + ((-cb_g * cb + ONE_HALF - cr_g * cr) >> 16);
         let b = y + ((cb_b * cb + ONE_HALF) >> 16);
-        out[3 * k] = r.clamp(0, 255) as u8;
-        out[3 * k + 1] = g.clamp(0, 255) as u8;
-        out[3 * k + 2] = b.clamp(0, 255) as u8;
+        out[0][k] = r.clamp(0, 255) as u8;
+        out[1][k] = g.clamp(0, 255) as u8;
+        out[2][k] = b.clamp(0, 255) as u8;
     }
-    Ok((w, h, 3, out))
+    Ok((w, h, out))
 }

@@ -7,8 +7,9 @@
 //! here tests). Compression 7 tiles or strips that hold sequential DCT
 //! JPEG (12-bit, the lossy modes of cinema cameras) are decoded here
 //! ([`super::dct`], libjpeg-turbo's arithmetic) into an uncompressed copy
-//! of the file that rawler reads. It is LGPL-2.1 licensed, so it is an optional dependency behind the `dng` cargo feature (on by
-//! default in the `ipsf` command; see the README on what that means for
+//! of the file that rawler reads. rawler is LGPL-2.1 licensed, so it is an
+//! optional dependency behind the `dng` cargo feature (on by default in
+//! the `ipsf` command; see the README on what that means for
 //! redistribution). Without the feature, reading a `.dng` file is an error
 //! that says so. Before rawler sees the file, its TIFF structure is walked
 //! here and every image, tile and strip it announces is checked against
@@ -52,7 +53,8 @@
 //! converter writes them, in a SubIFD) has its sequential tiles decoded
 //! here as libjpeg-turbo decodes them ([`super::dct::decode_rgb8`]) into
 //! the uncompressed copy rawler reads (progressive tiles are left to
-//! rawler and the `image` crate, one or two 8-bit levels from libjpeg).
+//! rawler and the `image` crate, whose decoder was one or two 8-bit levels
+//! from libjpeg's on sequential tiles).
 
 use std::path::Path;
 
@@ -547,9 +549,9 @@ struct IfdImage {
     /// The LinearizationTable entry: its offset in the file (of the
     /// 12-byte entry) and its values.
     linearization: Option<(usize, Vec<u16>)>,
-    /// Compression 7 holding sequential DCT JPEG tiles or strips (lossy
-    /// cinema-camera modes) instead of lossless ones: what decoding them
-    /// here needs.
+    /// Sequential DCT JPEG tiles or strips decoded here, not by rawler
+    /// (Compression 7 holding them in the lossy modes of cinema cameras,
+    /// and sequential lossy-DNG tiles): what decoding them needs.
     dct: Option<DctLayout>,
 }
 
@@ -579,8 +581,8 @@ struct DctLayout {
     has_white_level: bool,
 }
 
-/// Decodes the DCT JPEG tiles or strips of `layout` ([`super::dct::decode`])
-/// and makes `file` (a copy of the DNG) describe them uncompressed: the
+/// Decodes the DCT JPEG tiles or strips of `layout` ([`super::dct::decode`]
+/// for Compression 7, [`super::dct::decode_rgb8`] for 34892) and makes `file` (a copy of the DNG) describe them uncompressed: the
 /// decoded samples, 16 bits each in the file's byte order and in the order
 /// the frame gives them (a tile's frame need not have the tile's shape,
 /// only its count of samples), are appended; the offsets and byte counts
@@ -605,10 +607,14 @@ fn decode_dct_blocks(
     for (i, &(o, n)) in layout.blocks.iter().enumerate() {
         let block = &file[o..o + n];
         let samples: Vec<u16> = if layout.lossy {
-            super::dct::decode_rgb8(block, layout.block_samples)
-                .map(|(_, _, _, v)| v.into_iter().map(u16::from).collect())
+            // The tile's pixels, their channels interleaved as the tile holds them.
+            super::dct::decode_rgb8(block, layout.block_samples).map(|(w, h, planes)| {
+                (0..w * h)
+                    .flat_map(|k| planes.iter().map(move |p| u16::from(p[k])))
+                    .collect()
+            })
         } else {
-            super::dct::decode(block, layout.block_samples).map(|f| f.samples)
+            super::dct::decode(block, layout.block_samples)
         }
         .map_err(|m| format!("DCT JPEG tile or strip {i}: {m}"))?;
         if samples.len() as u64 != layout.block_samples {
@@ -859,6 +865,12 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
             let mut block_error = None;
             let mut dct = None;
             if let (Some((ot, od, oc)), Some((ct, cd, cc))) = (offsets, counts) {
+                // Block `i`: its offset, length and bytes (`None` past the end).
+                let block_at = |i: u64| -> std::result::Result<_, String> {
+                    let at = value_at(ot, od, i).ok_or_else(truncated)? as usize;
+                    let len = value_at(ct, cd, i).ok_or_else(truncated)? as usize;
+                    Ok((at, len, b.get(at..at.saturating_add(len))))
+                };
                 if oc != cc || oc > MAX_BLOCKS || oc < blocks {
                     block_error = Some(format!(
                         "{oc} tile or strip offsets and {cc} byte counts for an image of \
@@ -868,9 +880,7 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                     // JPEG XL: each block's header read, its frame within its
                     // block and its bit depth one rawler decodes.
                     for i in 0..oc {
-                        let at = value_at(ot, od, i).ok_or_else(truncated)? as usize;
-                        let len = value_at(ct, cd, i).ok_or_else(truncated)? as usize;
-                        let Some(block) = b.get(at..at.saturating_add(len)) else {
+                        let (_, _, Some(block)) = block_at(i)? else {
                             block_error = Some(format!("tile or strip {i} lies past the end"));
                             break;
                         };
@@ -890,9 +900,7 @@ fn check_tiff_structure(b: &[u8]) -> std::result::Result<Vec<IfdImage>, String> 
                     // modes): decoded here, not by rawler.
                     let mut dct_blocks = Vec::new();
                     for i in 0..oc {
-                        let at = value_at(ot, od, i).ok_or_else(truncated)? as usize;
-                        let len = value_at(ct, cd, i).ok_or_else(truncated)? as usize;
-                        let Some(block) = b.get(at..at.saturating_add(len)) else {
+                        let (at, len, Some(block)) = block_at(i)? else {
                             block_error = Some(format!("tile or strip {i} lies past the end"));
                             break;
                         };

@@ -104,27 +104,29 @@ pub(crate) fn decode_png(r: impl BufRead + Seek, path: &Path, limits: &Limits) -
     Ok(Image::from_planes(planes))
 }
 
-/// Decodes a baseline or progressive JPEG stream (8-bit grey or colour;
-/// CMYK and YCCK are converted to RGB by the decoder). `path` only names
-/// the source in errors. The header's size is checked against `limits`
-/// before the pixels are decoded.
+/// Decodes a baseline or progressive JPEG stream (8-bit grey or colour):
+/// sequential grey and YCbCr streams as libjpeg-turbo does
+/// ([`super::dct::decode_rgb8`]), others (progressive; CMYK and YCCK,
+/// converted to RGB) by the `image` crate. `path` only names the source in
+/// errors. The header's size is checked against `limits` before the pixels
+/// are decoded.
 pub(crate) fn decode_jpeg(
     mut r: impl BufRead + Seek,
     path: &Path,
     limits: &Limits,
 ) -> Result<Image> {
-    // Sequential 8-bit grey and YCbCr streams (nearly every camera and
-    // phone JPEG) are decoded as libjpeg-turbo decodes them (super::dct);
-    // progressive, CMYK and other streams by the `image` crate.
     let mut bytes = Vec::new();
     r.read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
     if let Some(p) = super::dct::probe(&bytes).filter(super::dct::Probe::is_rgb8_supported) {
         check_pixels(path, u64::from(p.width), u64::from(p.height), limits)?;
-        let (w, h, c, samples) = super::dct::decode_rgb8(&bytes, limits.max_pixels)
+        let (w, h, planes) = super::dct::decode_rgb8(&bytes, limits.max_pixels)
             .map_err(|m| Error::format(path, format!("corrupt JPEG data: {m}")))?;
-        return Ok(Image::from_planes(deinterleave(
-            &samples, w, h, c, c, scale8,
-        )));
+        return Ok(Image::from_planes(
+            planes
+                .iter()
+                .flat_map(|p| deinterleave(p, w, h, 1, 1, scale8))
+                .collect(),
+        ));
     }
     let r = std::io::Cursor::new(bytes);
     // The decoder's messages may span lines; an error is one line.

@@ -392,18 +392,24 @@ fn a_lossy_dng_without_jpeg_tiles_is_refused_by_name() {
     assert!(m.contains("is not a lossy JPEG stream"), "{m}");
 }
 
+/// The error reading fixture `name` with its first JPEG frame header (marker
+/// `sof`) claiming 65535 x 65535 samples per component.
+fn huge_frame_error(name: &str, sof: u8) -> String {
+    let mut bytes = std::fs::read(data(name)).unwrap();
+    let at = bytes
+        .windows(2)
+        .position(|w| w == [0xFF, sof])
+        .expect("a JPEG frame header");
+    bytes[at + 5..at + 9].copy_from_slice(&[0xFF, 0xFF, 0xFF, 0xFF]);
+    let e = decode_image_bytes(&bytes, ImageFormat::Dng, "t.dng", &Limits::default()).unwrap_err();
+    one_line_format_error(&e, "t.dng")
+}
+
 #[test]
 fn a_lossy_jpeg_tile_declaring_a_huge_frame_is_refused_before_decoding() {
     // The first tile's baseline frame header claims 65535 x 65535 x 3
     // samples for a 16 x 16 tile.
-    let mut bytes = std::fs::read(data("lossy_linear_raw.dng")).unwrap();
-    let sof = bytes
-        .windows(2)
-        .position(|w| w == [0xFF, 0xC0])
-        .expect("a baseline JPEG frame header");
-    bytes[sof + 5..sof + 9].copy_from_slice(&[0xFF, 0xFF, 0xFF, 0xFF]);
-    let e = decode_image_bytes(&bytes, ImageFormat::Dng, "t.dng", &Limits::default()).unwrap_err();
-    let m = one_line_format_error(&e, "t.dng");
+    let m = huge_frame_error("lossy_linear_raw.dng", 0xC0);
     assert!(
         m.contains("lossy-JPEG tile or strip 0 declares 12884508675 samples"),
         "{m}"
@@ -414,14 +420,7 @@ fn a_lossy_jpeg_tile_declaring_a_huge_frame_is_refused_before_decoding() {
 fn a_lossless_jpeg_tile_declaring_a_huge_frame_is_refused_before_decoding() {
     // The first tile's frame header claims 65535 x 65535 x 2 samples (8 GB
     // as rawler would allocate it) for a 16 x 16 tile.
-    let mut bytes = std::fs::read(data("bggr_ljpeg_tiles.dng")).unwrap();
-    let sof = bytes
-        .windows(2)
-        .position(|w| w == [0xFF, 0xC3])
-        .expect("a lossless JPEG frame header");
-    bytes[sof + 5..sof + 9].copy_from_slice(&[0xFF, 0xFF, 0xFF, 0xFF]);
-    let e = decode_image_bytes(&bytes, ImageFormat::Dng, "t.dng", &Limits::default()).unwrap_err();
-    let m = one_line_format_error(&e, "t.dng");
+    let m = huge_frame_error("bggr_ljpeg_tiles.dng", 0xC3);
     assert!(m.contains("declares 8589672450 samples"), "{m}");
 }
 

@@ -435,7 +435,8 @@ fn mean_power_solve<T: Real>(field: &KernelField, ph: usize, pw: usize) -> Fouri
 /// transforms' own row and column parallelism leaves cores idle; two runs
 /// of patches keep two cores busy (the forward model and its adjoint in
 /// half the time on two cores: 1024^2, 8 x 8 cells of 29 x 29 px kernels,
-/// the whole default deblur 4.5 s against 10.2 s), and each further run
+/// the whole default deblur 3.9 to 4.2 s against 10.2 s with ten
+/// conjugate-gradient steps in every x-step), and each further run
 /// costs a padded-grid accumulator. A constant, so that the sum's order,
 /// hence its rounding, is the same on every machine.
 const PATCH_RUNS: usize = 2;
